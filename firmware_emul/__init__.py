@@ -1,0 +1,1 @@
+"""Hornet flight controller emulator: HAL devices, drivers, estimation, control, vehicle."""

@@ -1,0 +1,1 @@
+"""Hornet ground tools: a MAVLink client for scripted and headless CI flights."""
