@@ -1,0 +1,186 @@
+"""The `rigid-body` variant: Newton-Euler equations of a rigid body with spinning rotors, with
+the paper's errata E1-E3 corrected and a singularity-free (quaternion) attitude (E6).
+
+State (a 13-tuple of floats):
+    x, y, z            position in EF (NWU) [m]
+    vx, vy, vz         velocity in BF (FLU) [m/s]
+    qw, qx, qy, qz     unit quaternion rotating BF vectors into EF
+    wx, wy, wz         body rates in BF [rad/s]
+
+Equations (BF, with R = R_S^B(q), the body-to-earth rotation of eq 8):
+    dv/dt     = F/m + R^T (0, 0, -g) - Omega x v        (E3: transport term once, no rotor
+                                                         "Coriolis" force)
+    I dOmega/dt = tau - Omega x (I Omega) - Omega x h   (E1, E2: h = Iw (w1 - w2 + w3 - w4) e_z,
+                                                         the net momentum of counter-rotating pairs)
+    dq/dt     = q (x) (0, Omega) / 2
+    dp/dt     = R v
+Forces and torques are those of eqs (38)-(41), as in the paper variant.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+from sitl.dynamics.paper import ZERO3, State, Vec3, check_terms
+from sitl.frames import euler_to_quat, quat_to_euler
+from sitl.params import PAPER, QuadParams
+
+#: Terms of this variant that can be switched off by name.
+TERMS: dict[str, str] = {
+    "body-coriolis": "the transport term -Omega x v of the translational equation",
+    "rotor-gyro": "the rotors' gyroscopic torque -Omega x h",
+    "euler-coupling": "the rigid body's -Omega x (I Omega), all three axes",
+    "euler-coupling-x": "the x axis of -Omega x (I Omega) only (eq 52)",
+}
+
+
+class RigidBodyModel:
+    """Newton-Euler with errata E1-E3 corrected, quaternion attitude, classic RK4."""
+
+    name = "rigid-body"
+
+    def __init__(self, params: QuadParams = PAPER, without: Iterable[str] = ()) -> None:
+        self.params = params
+        self.without = check_terms(without, TERMS)
+        off = self.without
+        p = params
+        self._transport = 0.0 if "body-coriolis" in off else 1.0
+        self._rotor_gyro = 0.0 if "rotor-gyro" in off else 1.0
+        coupling = "euler-coupling" not in off
+        self._ex = (p.Iz - p.Iy) / p.Ix if coupling and "euler-coupling-x" not in off else 0.0
+        self._ey = (p.Ix - p.Iz) / p.Iy if coupling else 0.0
+        self._ez = (p.Iy - p.Ix) / p.Iz if coupling else 0.0
+
+    def initial_state(
+        self,
+        position: Vec3 = ZERO3,
+        euler: Vec3 = ZERO3,
+        velocity_b: Vec3 = ZERO3,
+        omega_b: Vec3 = ZERO3,
+    ) -> State:
+        """A state from position EF [m], Euler angles [rad], BF velocity [m/s] and rates."""
+        return (*position, *velocity_b, *euler_to_quat(*euler), *omega_b)
+
+    @staticmethod
+    def euler(state: State) -> Vec3:
+        """Euler angles (phi, theta, psi) [rad] of the attitude quaternion."""
+        return quat_to_euler(state[6:10])
+
+    @staticmethod
+    def outputs(state: State) -> State:
+        """(x, y, z, vx, vy, vz, phi, theta, psi, wx, wy, wz), the paper variant's layout."""
+        return (*state[0:6], *quat_to_euler(state[6:10]), *state[10:13])
+
+    def derivative(
+        self,
+        state: State,
+        rotor_speeds: tuple[float, float, float, float],
+        force_b: Vec3 = ZERO3,
+        torque_b: Vec3 = ZERO3,
+        thrust_scale: float = 1.0,
+    ) -> State:
+        """d(state)/dt."""
+        return self.right_hand_side(rotor_speeds, force_b, torque_b, thrust_scale)(*state[3:])
+
+    def right_hand_side(self, rotor_speeds, force_b=ZERO3, torque_b=ZERO3, thrust_scale=1.0):
+        """The model for inputs held fixed: f(vx, vy, vz, qw, qx, qy, qz, wx, wy, wz)."""
+        p = self.params
+        w1, w2, w3, w4 = rotor_speeds
+        q1, q2, q3, q4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
+        b = p.b * thrust_scale
+        ax = force_b[0] / p.m
+        ay = force_b[1] / p.m
+        az = (b * (q1 + q2 + q3 + q4) + force_b[2]) / p.m  # eq (39)
+        dwx0 = (p.l * b * (q4 - q2) + torque_b[0]) / p.Ix  # eq (41)
+        dwy0 = (p.l * b * (q3 - q1) + torque_b[1]) / p.Iy
+        dwz0 = (p.d * thrust_scale * (q2 + q4 - q1 - q3) + torque_b[2]) / p.Iz
+        h = self._rotor_gyro * p.Iw * (w1 - w2 + w3 - w4)  # E2: net rotor momentum along z
+        hx, hy = h / p.Ix, h / p.Iy
+        g, kt = p.g, self._transport
+        ex, ey, ez = self._ex, self._ey, self._ez
+
+        def f(vx, vy, vz, qw, qx, qy, qz, wx, wy, wz):
+            # Third row of R = R_S^B(q): gravity in BF is -g times it.
+            r20 = 2.0 * (qx * qz - qw * qy)
+            r21 = 2.0 * (qy * qz + qw * qx)
+            r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+            r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+            r01 = 2.0 * (qx * qy - qw * qz)
+            r02 = 2.0 * (qx * qz + qw * qy)
+            r10 = 2.0 * (qx * qy + qw * qz)
+            r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+            r12 = 2.0 * (qy * qz - qw * qx)
+            return (
+                r00 * vx + r01 * vy + r02 * vz,
+                r10 * vx + r11 * vy + r12 * vz,
+                r20 * vx + r21 * vy + r22 * vz,
+                -g * r20 - kt * (wy * vz - wz * vy) + ax,
+                -g * r21 - kt * (wz * vx - wx * vz) + ay,
+                -g * r22 - kt * (wx * vy - wy * vx) + az,
+                0.5 * (-qx * wx - qy * wy - qz * wz),
+                0.5 * (qw * wx + qy * wz - qz * wy),
+                0.5 * (qw * wy - qx * wz + qz * wx),
+                0.5 * (qw * wz + qx * wy - qy * wx),
+                dwx0 - ex * wy * wz - hx * wy,
+                dwy0 - ey * wx * wz + hy * wx,
+                dwz0 - ez * wx * wy,
+            )
+
+        return f
+
+    def step(
+        self,
+        state: State,
+        rotor_speeds: tuple[float, float, float, float],
+        dt: float,
+        force_b: Vec3 = ZERO3,
+        torque_b: Vec3 = ZERO3,
+        thrust_scale: float = 1.0,
+    ) -> State:
+        """Advance one step of dt [s] with classic RK4; the quaternion is renormalised."""
+        f = self.right_hand_side(rotor_speeds, force_b, torque_b, thrust_scale)
+        s0 = state[3:]
+        h = 0.5 * dt
+        k1 = f(*s0)
+        k2 = f(*[s + h * k for s, k in zip(s0, k1[3:])])
+        k3 = f(*[s + h * k for s, k in zip(s0, k2[3:])])
+        k4 = f(*[s + dt * k for s, k in zip(s0, k3[3:])])
+        c = dt / 6.0
+        out = [s + c * (a + 2.0 * b + 2.0 * e + d) for s, a, b, e, d in zip(state, k1, k2, k3, k4)]
+        n = 1.0 / math.sqrt(out[6] ** 2 + out[7] ** 2 + out[8] ** 2 + out[9] ** 2)
+        out[6] *= n
+        out[7] *= n
+        out[8] *= n
+        out[9] *= n
+        return tuple(out)
+
+    @staticmethod
+    def pose(state: State) -> tuple[Vec3, Vec3, Vec3, Vec3]:
+        """(p_EF, v_EF, euler, omega_BF)."""
+        qw, qx, qy, qz = state[6:10]
+        vx, vy, vz = state[3:6]
+        v_ef = (
+            (1.0 - 2.0 * (qy * qy + qz * qz)) * vx + 2.0 * (qx * qy - qw * qz) * vy
+            + 2.0 * (qx * qz + qw * qy) * vz,
+            2.0 * (qx * qy + qw * qz) * vx + (1.0 - 2.0 * (qx * qx + qz * qz)) * vy
+            + 2.0 * (qy * qz - qw * qx) * vz,
+            2.0 * (qx * qz - qw * qy) * vx + 2.0 * (qy * qz + qw * qx) * vy
+            + (1.0 - 2.0 * (qx * qx + qy * qy)) * vz,
+        )
+        return tuple(state[0:3]), v_ef, quat_to_euler(state[6:10]), tuple(state[10:13])
+
+    @staticmethod
+    def from_pose(p_ef: Vec3, v_ef: Vec3, euler: Vec3, omega_b: Vec3) -> State:
+        """Inverse of pose(): v_BF = R^T v_EF."""
+        qw, qx, qy, qz = euler_to_quat(*euler)
+        ve = v_ef
+        vb = (
+            (1.0 - 2.0 * (qy * qy + qz * qz)) * ve[0] + 2.0 * (qx * qy + qw * qz) * ve[1]
+            + 2.0 * (qx * qz - qw * qy) * ve[2],
+            2.0 * (qx * qy - qw * qz) * ve[0] + (1.0 - 2.0 * (qx * qx + qz * qz)) * ve[1]
+            + 2.0 * (qy * qz + qw * qx) * ve[2],
+            2.0 * (qx * qz + qw * qy) * ve[0] + 2.0 * (qy * qz - qw * qx) * ve[1]
+            + (1.0 - 2.0 * (qx * qx + qy * qy)) * ve[2],
+        )
+        return (*p_ef, *vb, qw, qx, qy, qz, *omega_b)
