@@ -4,10 +4,16 @@ dynamics (truth feedback, 0.04 s motor lag)."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import pytest
 
+from firmware_emul.control.attitude import AttitudeController, AttitudeGains, AttitudeTarget
+from firmware_emul.control.gains import ardupilot_names, from_ardupilot, to_ardupilot
+from firmware_emul.control.mixer import Mixer
 from firmware_emul.control.pid import Pid, PidGains, lowpass_alpha
+from sitl.dynamics import make_model
+from sitl.frames import euler_paper_to_ned, rates_paper_to_frd
 
 DT = 0.002
 
@@ -99,3 +105,124 @@ def test_pid_bad_input():
         PidGains(p=-1.0)
     with pytest.raises(ValueError, match="imax"):
         PidGains(imax=float("nan"))
+
+
+# --- attitude controller -------------------------------------------------------------------
+
+@dataclass
+class Truth:
+    """The attitude state record the controller reads, filled from the true state."""
+
+    roll: float = 0.0
+    pitch: float = 0.0
+    yaw: float = 0.0
+    rates: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+def test_cascade_signs_and_rate_limit():
+    ctl = AttitudeController()
+    out = ctl.update(AttitudeTarget(0.2, -0.1, 0.0), Truth(), DT)
+    assert out.tx > 0.0 and out.ty < 0.0 and out.tz == 0.0
+    assert out.rate_target[0] == pytest.approx(7.0 * 0.2)
+    out = AttitudeController().update(AttitudeTarget(0.0, 0.0, 3.0), Truth(), DT)
+    assert out.rate_target[2] == pytest.approx(math.radians(120.0))  # ATC_RATE_Y_MAX
+
+
+def test_yaw_error_wrapped():
+    ctl = AttitudeController()
+    out = ctl.update(AttitudeTarget(0.0, 0.0, math.radians(179.0)),
+                     Truth(yaw=math.radians(-179.0)), DT)
+    assert out.rate_target[2] == pytest.approx(4.0 * math.radians(-2.0))
+    assert out.tz < 0.0
+
+
+def test_paper_structure_angle_pids():
+    ctl = AttitudeController(AttitudeGains(structure="paper"))
+    out = ctl.update(AttitudeTarget(0.1, 0.0, 0.0), Truth(), DT)
+    assert out.tx == pytest.approx(0.025 * (80.0 * 0.1 + 2.0 * 0.1 * DT))
+
+
+def test_attitude_gains_ardupilot_names():
+    names = ardupilot_names(AttitudeGains)
+    assert names["ATC_RAT_RLL_FLTD"] == "atc_rat_rll_fltd"
+    assert names["ATC_ANG_YAW_P"] == "atc_ang_yaw_p"
+    gains = from_ardupilot(AttitudeGains, {"ATC_RATE_Y_MAX": 90.0, "ATC_RAT_PIT_P": 20.0})
+    assert gains.atc_rate_y_max == pytest.approx(math.radians(90.0))
+    assert gains.atc_rat_pit_p == 20.0
+    assert to_ardupilot(gains)["ATC_RATE_Y_MAX"] == pytest.approx(90.0)
+    with pytest.raises(ValueError, match="structure"):
+        AttitudeGains(structure="lqr")
+    with pytest.raises(ValueError, match="roll"):
+        AttitudeController().update(AttitudeTarget(float("nan"), 0.0, 0.0), Truth(), DT)
+
+
+def fly_step(gains, target, seconds, motor_tau=0.04):
+    """The attitude loop at 500 Hz on the paper dynamics at 1 kHz, truth feedback, a
+    first-order motor lag, thrust m g / (cos roll cos pitch). Returns [(t, roll, pitch, yaw)]."""
+    model = make_model("paper")
+    state = model.initial_state(position=(0.0, 0.0, 10.0), euler=(0.0, 0.0, 0.0))
+    ctl, mixer = AttitudeController(gains), Mixer()
+    hover = math.sqrt(2.3 * 9.81 / (4 * 0.01149))
+    speeds = [hover] * 4
+    speed_cmd = list(speeds)
+    lag = 1.0 - math.exp(-0.001 / motor_tau)  # exact first-order lag over 1 ms
+    limit = (False, False, False)
+    truth = Truth()
+    trace = []
+    for k in range(int(round(seconds * 1000))):
+        if k % 2 == 0:
+            o = model.outputs(state)
+            truth.roll, truth.pitch, truth.yaw = euler_paper_to_ned(o[6], o[7], o[8])
+            truth.rates = rates_paper_to_frd(o[9], o[10], o[11])
+            torque = ctl.update(target, truth, DT, limit)
+            thrust = 2.3 * 9.81 / max(0.5, math.cos(truth.roll) * math.cos(truth.pitch))
+            mixed = mixer.mix(thrust, torque.tx, torque.ty, torque.tz)
+            limit = mixed.limit_rpy
+            speed_cmd = [u * 35.0 for u in mixed.motors]
+            trace.append((k * 0.001, truth.roll, truth.pitch, truth.yaw))
+        speeds = [w + lag * (c - w) for w, c in zip(speeds, speed_cmd)]
+        state = model.step(state, tuple(speeds), 0.001)
+    return trace
+
+
+def step_figures(trace, axis, step):
+    """Rise time 10-90 % [s], overshoot [%], steady error over the last 0.5 s [deg], settling
+    time into a 2 % band [s], and the largest excursion of the other two angles [deg]."""
+    ts = [row[0] for row in trace]
+    ys = [row[1 + axis] for row in trace]
+    t10 = next(t for t, y in zip(ts, ys) if y >= 0.1 * step)
+    t90 = next(t for t, y in zip(ts, ys) if y >= 0.9 * step)
+    overshoot = 100.0 * (max(ys) - step) / step
+    steady = max(abs(y - step) for t, y in zip(ts, ys) if t >= ts[-1] - 0.5)
+    settle = max((t for t, y in zip(ts, ys) if abs(y - step) > 0.02 * step), default=0.0)
+    cross = max(abs(row[1 + a]) for row in trace for a in range(3) if a != axis)
+    return t90 - t10, overshoot, math.degrees(steady), settle, math.degrees(cross)
+
+
+@pytest.mark.parametrize("structure", ["cascade", "paper"])
+@pytest.mark.parametrize("axis", [0, 1])
+def test_closed_loop_15deg_roll_pitch_step(structure, axis):
+    step = math.radians(15.0)
+    angles = [0.0, 0.0, 0.0]
+    angles[axis] = step
+    trace = fly_step(AttitudeGains(structure=structure), AttitudeTarget(*angles), 3.0)
+    rise, overshoot, steady, settle, cross = step_figures(trace, axis, step)
+    print(f"{structure} axis {axis}: rise {rise:.3f} s, overshoot {overshoot:.2f} %, "
+          f"steady {steady:.3f} deg, settle {settle:.3f} s, cross-axis {cross:.3f} deg")
+    assert rise <= 0.3
+    assert overshoot <= 10.0
+    assert steady <= 0.5
+    assert cross <= 1.0
+
+
+@pytest.mark.parametrize("structure", ["cascade", "paper"])
+def test_closed_loop_90deg_yaw_step(structure):
+    step = math.radians(90.0)
+    trace = fly_step(AttitudeGains(structure=structure), AttitudeTarget(0.0, 0.0, step), 3.0)
+    rise, overshoot, steady, settle, cross = step_figures(trace, 2, step)
+    print(f"{structure} yaw: rise {rise:.3f} s, overshoot {overshoot:.2f} %, "
+          f"steady {steady:.3f} deg, settle {settle:.3f} s, cross-axis {cross:.3f} deg")
+    assert settle <= 2.0
+    assert overshoot <= 10.0
+    assert steady <= 1.0
+    assert cross <= 1.0
