@@ -64,12 +64,15 @@ def to_ardupilot(gains: object) -> dict[str, float]:
     }
 
 
-def check_gains(gains: object) -> None:
+def check_gains(gains: object, signed: tuple[str, ...] = ()) -> None:
     """ValueError naming the first number field that is NaN or negative (+inf is allowed: it
-    means "no limit")."""
+    means "no limit"); the fields named in ``signed`` may be negative but must be finite."""
     for f in fields(gains):  # type: ignore[arg-type]
         value = getattr(gains, f.name)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             continue
-        if math.isnan(value) or value < 0.0:
+        if f.name in signed:
+            if not math.isfinite(value):
+                raise ValueError(f"{type(gains).__name__}.{f.name} must be finite, got {value!r}")
+        elif math.isnan(value) or value < 0.0:
             raise ValueError(f"{type(gains).__name__}.{f.name} must be >= 0, got {value!r}")

@@ -1,0 +1,303 @@
+"""Attitude estimation: a Mahony complementary filter, as the paper describes the robot's IMU
+(section 2: "gyroscopes are used to determine the orientation ... the accelerometers are used
+to reset the gyro drift").
+
+State: the unit quaternion q = (w, x, y, z) rotating FRD body vectors into NED, and the gyro
+bias estimate b [rad/s, FRD]. Every IMU sample (gyro w_m, specific force f):
+
+    v      = -f / |f|                       measured "down" in body axes
+    v_est  = R(q)^T (0, 0, 1)               estimated "down"
+    e_acc  = k_acc (v x v_est)              tilt error; k_acc = 1 - ||f| - g| / (gate g),
+                                            clamped to [0, 1] (no correction while
+                                            accelerating hard)
+    e_mag  = wrap(D - azimuth(R(q) m)) v_est   heading error from the tilt-compensated
+                                            magnetometer m (declination D), about the earth
+                                            down axis expressed in body axes
+    omega  = w_m - b + Kp e_acc + Kp_yaw e_mag
+    b     <- clamp(b - Ki (e_acc + e_mag) dt, +-bias_max)
+    q     <- q * exp(omega dt / 2)          exact rotation over the sample interval
+
+Initial alignment (the first IMU sample): roll and pitch from the accelerometer, yaw from the
+tilt-compensated magnetometer when a mag sample has arrived (else at the first one).
+During the first ``align_time_s`` the proportional gains are ``kp_align`` (fast settling).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from firmware_emul.control.gains import ap, check_gains
+from sitl.frames import euler_to_quat, quat_to_euler, wrap_pi
+from sitl.samples import ImuSample, MagSample, SensorFrame
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class AttitudeFilterGains:
+    """Mahony filter tuning (SI units).
+
+    Attributes:
+        ahrs_rp_p: tilt correction gain Kp [1/s] (ArduPilot AHRS_RP_P) (default 1.0)
+        ahrs_yaw_p: heading correction gain Kp_yaw [1/s] (AHRS_YAW_P) (default 0.5)
+        ki: gyro-bias integral gain Ki [1/s^2] (default 0.1)
+        kp_align: both proportional gains during the alignment period [1/s] (default 10)
+        align_time_s: alignment period after the first sample [s] (default 2)
+        bias_max: gyro-bias estimate limit per axis [rad/s] (default 0.1)
+        accel_gate: accelerometer correction fades to zero when ||f| - g| reaches this
+            fraction of g (default 0.2)
+        compass_dec: magnetic declination D [rad] (COMPASS_DEC) (default 0)
+        compass_use: use the magnetometer for heading (COMPASS_USE) (default True)
+        mag_timeout_s: a mag sample older than this is not used [s] (default 0.5)
+        converged_tilt: tilt error below which the filter is converged [rad] (default 2 deg)
+        converged_yaw: heading error below which the filter is converged [rad] (default 5 deg)
+        error_tc_s: time constant of the error low-pass used for ``converged`` [s] (0.5)
+        gravity: g [m/s^2] (default 9.81)
+    """
+
+    ahrs_rp_p: float = ap(1.0, "AHRS_RP_P")
+    ahrs_yaw_p: float = ap(0.5, "AHRS_YAW_P")
+    ki: float = 0.1
+    kp_align: float = 10.0
+    align_time_s: float = 2.0
+    bias_max: float = 0.1
+    accel_gate: float = 0.2
+    compass_dec: float = ap(0.0, "COMPASS_DEC")
+    compass_use: bool = True
+    mag_timeout_s: float = 0.5
+    converged_tilt: float = math.radians(2.0)
+    converged_yaw: float = math.radians(5.0)
+    error_tc_s: float = 0.5
+    gravity: float = 9.81
+
+    def __post_init__(self) -> None:
+        check_gains(self, signed=("compass_dec",))
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeEstimate:
+    """The attitude estimate at ``t_us`` [us].
+
+    Attributes:
+        q: unit quaternion (w, x, y, z), FRD body -> NED earth
+        roll, pitch, yaw: 3-2-1 Euler angles [rad] as MAVLink reports them (yaw in (-pi, pi])
+        rates: body rates (p, q, r) [rad/s, FRD], gyro bias removed
+        gyro_bias: the gyro-bias estimate [rad/s, FRD]
+        accel_ned: acceleration of the vehicle [m/s^2, NED] = R f + (0, 0, g) from the last
+            specific-force sample (zero at rest)
+        converged: aligned, past the alignment period, tilt (and, with the compass, heading)
+            errors low: usable for arming
+    """
+
+    t_us: int
+    q: Quat
+    roll: float
+    pitch: float
+    yaw: float
+    rates: Vec3
+    gyro_bias: Vec3
+    accel_ned: Vec3
+    converged: bool
+
+
+class MahonyFilter:
+    """The attitude estimator. Feed it ``update_imu`` / ``update_mag`` (or ``update_frame``)
+    in time order; read ``estimate()``.
+
+    Args:
+        gains: AttitudeFilterGains.
+    """
+
+    def __init__(self, gains: AttitudeFilterGains | None = None) -> None:
+        self.gains = gains or AttitudeFilterGains()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything; the next IMU sample aligns the filter again."""
+        self.aligned = False
+        self.heading_aligned = False
+        self._q: Quat = (1.0, 0.0, 0.0, 0.0)
+        self._bias: Vec3 = (0.0, 0.0, 0.0)
+        self._rates: Vec3 = (0.0, 0.0, 0.0)
+        self._accel_ned: Vec3 = (0.0, 0.0, 0.0)
+        self._t_us = 0
+        self._t_align_us = 0
+        self._mag: Vec3 | None = None
+        self._t_mag_us = 0
+        self._tilt_err = math.inf
+        self._yaw_err = math.inf
+
+    # -- inputs -----------------------------------------------------------------------------
+
+    def update_frame(self, frame: SensorFrame) -> AttitudeEstimate:
+        """Every IMU sample of a frame (oldest first) and its mag sample, if any."""
+        if frame.mag is not None:
+            self.update_mag(frame.mag)
+        for sample in frame.imu:
+            self.update_imu(sample)
+        return self.estimate()
+
+    def update_mag(self, sample: MagSample) -> None:
+        """Store a magnetometer sample [gauss, FRD] for heading correction."""
+        m = sample.field_gauss
+        if not all(math.isfinite(c) for c in m) or m[0] * m[0] + m[1] * m[1] + m[2] * m[2] == 0:
+            raise ValueError(f"magnetometer field must be finite and non-zero, got {m!r}")
+        self._mag = (float(m[0]), float(m[1]), float(m[2]))
+        self._t_mag_us = sample.t_us
+        if self.aligned and not self.heading_aligned and self.gains.compass_use:
+            self._align_heading()
+
+    def update_imu(self, sample: ImuSample) -> None:
+        """One IMU sample: gyro [rad/s, FRD], specific force [m/s^2, FRD]."""
+        gx, gy, gz = sample.gyro
+        fx, fy, fz = sample.accel
+        if not all(math.isfinite(c) for c in (gx, gy, gz, fx, fy, fz)):
+            raise ValueError(f"IMU sample must be finite: gyro={sample.gyro!r}, "
+                             f"accel={sample.accel!r}")
+        g = self.gains
+        if not self.aligned:
+            self._align(sample)
+            return
+        dt = (sample.t_us - self._t_us) * 1e-6
+        if dt <= 0.0:
+            raise ValueError(f"IMU sample time must increase: {sample.t_us} after {self._t_us}")
+        self._t_us = sample.t_us
+        aligning = sample.t_us - self._t_align_us < g.align_time_s * 1e6
+        kp = g.kp_align if aligning else g.ahrs_rp_p
+        kp_yaw = g.kp_align if aligning else g.ahrs_yaw_p
+
+        w, x, y, z = self._q
+        # estimated down in body axes: the third row of R (body -> NED)
+        dx = 2.0 * (x * z - w * y)
+        dy = 2.0 * (y * z + w * x)
+        dz = 1.0 - 2.0 * (x * x + y * y)
+
+        ex = ey = ez = 0.0
+        f_norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        weight = 0.0
+        if f_norm > 0.0:
+            weight = 1.0 - abs(f_norm - g.gravity) / (g.accel_gate * g.gravity)
+        if weight > 0.0:
+            weight = min(1.0, weight)
+            vx, vy, vz = -fx / f_norm, -fy / f_norm, -fz / f_norm  # measured down
+            ex = weight * (vy * dz - vz * dy)  # v x v_est
+            ey = weight * (vz * dx - vx * dz)
+            ez = weight * (vx * dy - vy * dx)
+            tilt = math.asin(min(1.0, math.sqrt(ex * ex + ey * ey + ez * ez) / weight))
+        else:
+            tilt = self._tilt_err
+
+        mx_ = my_ = mz_ = 0.0
+        yaw_err = 0.0
+        if self._mag_fresh():
+            yaw_err = self._heading_error(self._q, self._mag)  # type: ignore[arg-type]
+            mx_, my_, mz_ = yaw_err * dx, yaw_err * dy, yaw_err * dz
+
+        a = dt / (g.error_tc_s + dt)
+        self._tilt_err = tilt if math.isinf(self._tilt_err) else self._tilt_err + a * (
+            tilt - self._tilt_err)
+        self._yaw_err = abs(yaw_err) if math.isinf(self._yaw_err) else self._yaw_err + a * (
+            abs(yaw_err) - self._yaw_err)
+
+        bmax, ki = g.bias_max, g.ki * dt
+        bx, by, bz = self._bias
+        bx = max(-bmax, min(bmax, bx - ki * (ex + mx_)))
+        by = max(-bmax, min(bmax, by - ki * (ey + my_)))
+        bz = max(-bmax, min(bmax, bz - ki * (ez + mz_)))
+        self._bias = (bx, by, bz)
+        p, q, r = gx - bx, gy - by, gz - bz
+        self._rates = (p, q, r)
+        ox = p + kp * ex + kp_yaw * mx_
+        oy = q + kp * ey + kp_yaw * my_
+        oz = r + kp * ez + kp_yaw * mz_
+        self._q = _rotate(self._q, ox * dt, oy * dt, oz * dt)
+        self._accel_ned = _accel_ned(self._q, fx, fy, fz, g.gravity)
+
+    # -- output -----------------------------------------------------------------------------
+
+    @property
+    def converged(self) -> bool:
+        """Aligned, past the alignment period, and tilt (and heading) errors low."""
+        g = self.gains
+        if not self.aligned or self._t_us - self._t_align_us < g.align_time_s * 1e6:
+            return False
+        if self._tilt_err > g.converged_tilt:
+            return False
+        if g.compass_use and (not self.heading_aligned or not self._mag_fresh()
+                              or self._yaw_err > g.converged_yaw):
+            return False
+        return True
+
+    def estimate(self) -> AttitudeEstimate:
+        """The current estimate (all zeros and not converged before the first sample)."""
+        roll, pitch, yaw = quat_to_euler(self._q)
+        return AttitudeEstimate(self._t_us, self._q, roll, pitch, yaw, self._rates,
+                                self._bias, self._accel_ned, self.converged)
+
+    # -- internals --------------------------------------------------------------------------
+
+    def _mag_fresh(self) -> bool:
+        return (self.gains.compass_use and self._mag is not None and self.heading_aligned
+                and self._t_us - self._t_mag_us <= self.gains.mag_timeout_s * 1e6)
+
+    def _heading_error(self, q: Quat, m: Vec3) -> float:
+        """True yaw minus estimated yaw [rad] from the field m [FRD] seen through q."""
+        w, x, y, z = q
+        north = ((1.0 - 2.0 * (y * y + z * z)) * m[0] + 2.0 * (x * y - w * z) * m[1]
+                 + 2.0 * (x * z + w * y) * m[2])
+        east = (2.0 * (x * y + w * z) * m[0] + (1.0 - 2.0 * (x * x + z * z)) * m[1]
+                + 2.0 * (y * z - w * x) * m[2])
+        return wrap_pi(self.gains.compass_dec - math.atan2(east, north))
+
+    def _align(self, sample: ImuSample) -> None:
+        fx, fy, fz = sample.accel
+        if fx * fx + fy * fy + fz * fz == 0.0:
+            raise ValueError("cannot align on a zero accelerometer sample")
+        roll = math.atan2(-fy, -fz)
+        pitch = math.atan2(fx, math.sqrt(fy * fy + fz * fz))
+        self._q = euler_to_quat(roll, pitch, 0.0)
+        self._t_us = self._t_align_us = sample.t_us
+        self._rates = tuple(float(c) for c in sample.gyro)  # type: ignore[assignment]
+        self.aligned = True
+        if self._mag is not None and self.gains.compass_use:
+            self._align_heading()
+
+    def _align_heading(self) -> None:
+        yaw_err = self._heading_error(self._q, self._mag)  # type: ignore[arg-type]
+        roll, pitch, yaw = quat_to_euler(self._q)
+        self._q = euler_to_quat(roll, pitch, wrap_pi(yaw + yaw_err))
+        self.heading_aligned = True
+
+
+def _rotate(q: Quat, ax: float, ay: float, az: float) -> Quat:
+    """q * exp((ax, ay, az) / 2): q turned by the body-axis rotation vector (ax, ay, az)
+    [rad], renormalised."""
+    angle = math.sqrt(ax * ax + ay * ay + az * az)
+    if angle > 1e-12:
+        s = math.sin(0.5 * angle) / angle
+        c = math.cos(0.5 * angle)
+    else:
+        s, c = 0.5, 1.0
+    rx, ry, rz = ax * s, ay * s, az * s
+    w, x, y, z = q
+    nw = w * c - x * rx - y * ry - z * rz
+    nx = w * rx + x * c + y * rz - z * ry
+    ny = w * ry - x * rz + y * c + z * rx
+    nz = w * rz + x * ry - y * rx + z * c
+    n = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    return (nw * n, nx * n, ny * n, nz * n)
+
+
+def _accel_ned(q: Quat, fx: float, fy: float, fz: float, gravity: float) -> Vec3:
+    """Acceleration [m/s^2, NED] from specific force f [FRD]: R(q) f + (0, 0, g)."""
+    w, x, y, z = q
+    return (
+        (1.0 - 2.0 * (y * y + z * z)) * fx + 2.0 * (x * y - w * z) * fy
+        + 2.0 * (x * z + w * y) * fz,
+        2.0 * (x * y + w * z) * fx + (1.0 - 2.0 * (x * x + z * z)) * fy
+        + 2.0 * (y * z - w * x) * fz,
+        2.0 * (x * z - w * y) * fx + 2.0 * (y * z + w * x) * fy
+        + (1.0 - 2.0 * (x * x + y * y)) * fz + gravity,
+    )
