@@ -1,0 +1,334 @@
+"""The world: the dynamics composed with everything a simulator needs beyond the paper.
+
+One ``World`` is one vehicle in its environment. Per physics step (1 ms by default) it runs, in
+this order: motors (command -> rotor speed), the environment (atmosphere density, wind, drag,
+scheduled disturbances), the dynamics (RK4, `sitl.dynamics`), ground contact, the battery, and
+the sensor models (IMU every step; barometer, power meter, GPS and magnetometer at their rates).
+Every addition is switchable (``WorldConfig.additions``); with none, the world is the pure
+printed model. Every random draw comes from one generator seeded by ``WorldConfig.seed``.
+
+Frames: the state is in the paper's frames (BF = FLU, EF = NWU); sensor samples are FRD/NED.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sitl.atmosphere import MAX_ALT_M, MIN_ALT_M, RHO0_KGM3, density_ratio, isa
+from sitl.battery import Battery, BatteryParams
+from sitl.disturbances import DisturbanceSchedule, Impulse
+from sitl.drag import BodyDrag, DragParams
+from sitl.dynamics import make_model
+from sitl.geodesy import DEFAULT_HOME, Home
+from sitl.ground import GroundContact, GroundParams
+from sitl.motors import MotorParams, Motors
+from sitl.params import PAPER, QuadParams
+from sitl.samples import ImuSample, SensorFrame
+from sitl.sensors import (
+    BaroModel,
+    BaroParams,
+    GaussianStream,
+    GpsModel,
+    GpsParams,
+    ImuModel,
+    ImuParams,
+    MagModel,
+    MagParams,
+    PowerMeterModel,
+    PowerMeterParams,
+)
+from sitl.wind import DiscreteGust, DrydenTurbulence, WindField, parse_turbulence, parse_wind
+
+Vec3 = tuple[float, float, float]
+ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+#: What the world adds to the printed model, each switchable by name.
+ADDITIONS: dict[str, str] = {
+    "motors": "first-order motor lag and speed limits (sitl/motors.py)",
+    "ground": "ground contact at z = 0 with friction (sitl/ground.py)",
+    "battery": "LiPo pack voltage and current (sitl/battery.py)",
+    "drag": "body drag from the air-relative velocity (sitl/drag.py)",
+    "atmosphere": "ISA density scales thrust and drag (sitl/atmosphere.py)",
+    "wind": "steady wind, Dryden turbulence, gusts (sitl/wind.py)",
+    "disturbances": "scheduled force/torque impulses (sitl/disturbances.py)",
+}
+
+
+def parse_additions(names: Iterable[str]) -> frozenset[str]:
+    """Validate addition names (``all`` means every one); ValueError naming an unknown one."""
+    chosen: set[str] = set()
+    for name in names:
+        if name == "all":
+            chosen.update(ADDITIONS)
+        elif name in ADDITIONS:
+            chosen.add(name)
+        else:
+            raise ValueError(
+                f"--with {name!r}: unknown addition; known: all, {', '.join(ADDITIONS)}"
+            )
+    return frozenset(chosen)
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Everything that defines a run of the world (same config and seed: same trajectory).
+
+    Attributes:
+        dynamics: ``paper`` or ``rigid-body``.
+        without: paper terms switched off (sitl.dynamics.TERMS).
+        additions: names of ADDITIONS enabled.
+        sensors: whether the sensor models run (the firmware needs them; replay does not).
+        dt: physics step [s].
+        seed: seed of the one random generator of the world.
+        quad, motors, battery, drag, ground, imu, baro, power, gps, mag: model parameters.
+        home: geodetic origin of EF and the initial heading.
+        steady_wind_nwu: steady wind [m/s, NWU]; turbulence_w20: Dryden intensity [m/s] (0 off);
+        gusts: discrete gusts; impulses: scheduled disturbances.
+        start_position: initial position [m, NWU] (the vehicle starts at rest).
+    """
+
+    dynamics: str = "paper"
+    without: frozenset[str] = frozenset()
+    additions: frozenset[str] = frozenset(ADDITIONS)
+    sensors: bool = True
+    dt: float = 0.001
+    seed: int = 0
+    quad: QuadParams = PAPER
+    motors: MotorParams = field(default_factory=MotorParams)
+    battery: BatteryParams = field(default_factory=BatteryParams)
+    drag: DragParams = field(default_factory=DragParams)
+    ground: GroundParams = field(default_factory=GroundParams)
+    imu: ImuParams = field(default_factory=ImuParams)
+    baro: BaroParams = field(default_factory=BaroParams)
+    power: PowerMeterParams = field(default_factory=PowerMeterParams)
+    gps: GpsParams = field(default_factory=GpsParams)
+    mag: MagParams = field(default_factory=MagParams)
+    home: Home = DEFAULT_HOME
+    steady_wind_nwu: Vec3 = ZERO3
+    turbulence_w20: float = 0.0
+    gusts: tuple[DiscreteGust, ...] = ()
+    impulses: tuple[Impulse, ...] = ()
+    start_position: Vec3 = ZERO3
+
+    @classmethod
+    def for_replay(
+        cls,
+        dynamics: str,
+        without: frozenset[str],
+        additions: frozenset[str],
+        seed: int = 0,
+        wind: str | None = None,
+        turbulence: str | None = None,
+    ) -> WorldConfig:
+        """The configuration of ``sitl replay --with ...``: no sensors, start at the origin
+        (ground contact then holds it on the ground until thrust exceeds weight)."""
+        return cls(
+            dynamics=dynamics, without=without, additions=additions, sensors=False, seed=seed,
+            steady_wind_nwu=parse_wind(wind) if wind else ZERO3,
+            turbulence_w20=parse_turbulence(turbulence) if turbulence else 0.0,
+        )
+
+
+class World:
+    """One vehicle in its environment, stepped at a fixed dt (see the module docstring)."""
+
+    def __init__(self, config: WorldConfig = WorldConfig()) -> None:
+        self.config = c = config
+        self.model = make_model(c.dynamics, c.quad, c.without)
+        # One seed, independent streams: turbulence on or off leaves the sensor noise alone.
+        turbulence_seed, sensor_seed = np.random.SeedSequence(c.seed).spawn(2)
+        on = c.additions
+        self.motors = Motors(c.motors, enabled="motors" in on)
+        self.ground = GroundContact(c.ground) if "ground" in on else None
+        self.battery = Battery(c.battery, c.quad) if "battery" in on else None
+        self.drag = BodyDrag(c.drag) if "drag" in on else None
+        self.atmosphere = "atmosphere" in on
+        self.wind = None
+        if "wind" in on:
+            turbulence = None
+            if c.turbulence_w20:
+                turbulence = DrydenTurbulence(
+                    c.turbulence_w20, np.random.default_rng(turbulence_seed), c.dt
+                )
+            self.wind = WindField(c.steady_wind_nwu, turbulence, c.gusts)
+        self.disturbances = DisturbanceSchedule(c.impulses) if "disturbances" in on else None
+        psi0 = -math.radians(c.home.heading_deg)  # compass heading (cw from N) -> NWU yaw
+        self.state = self.model.initial_state(position=c.start_position, euler=(0.0, 0.0, psi0))
+        self.step_count = 0
+        self.time_s = 0.0
+        self.on_ground = self.ground is not None and c.start_position[2] <= 0.0
+        self.normal_force_n = c.quad.m * c.quad.g if self.on_ground else 0.0
+        self.rotor_speeds: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        self.air_nwu: Vec3 = ZERO3
+        # b and d hold at ISA sea-level density; the atmosphere scales them with altitude.
+        self.density = RHO0_KGM3 * density_ratio(c.home.alt_msl_m) if self.atmosphere else RHO0_KGM3
+        self.power = self.battery.state if self.battery else None
+        self._specific_force_b: Vec3 = (0.0, 0.0, self.normal_force_n / c.quad.m)
+        self._imu_fifo: list[ImuSample] = []
+        self._frame = 0
+        self._pending: dict[str, object] = {}
+        self._due_us = {"baro": 0, "power": 0, "gps": 0, "mag": 0}
+        if c.sensors:
+            noise = GaussianStream(np.random.default_rng(sensor_seed))
+            self.imu = ImuModel(c.imu, noise)
+            self.baro = BaroModel(c.baro, noise)
+            self.power_meter = PowerMeterModel(c.power, noise)
+            self.gps = GpsModel(c.gps, noise, c.home)
+            self.mag = MagModel(c.mag, noise)
+
+    # -- time -----------------------------------------------------------------------------
+
+    @property
+    def t_us(self) -> int:
+        """Simulated time [us] of the fixed-dt steps taken so far."""
+        return round(self.step_count * self.config.dt * 1e6)
+
+    # -- stepping -------------------------------------------------------------------------
+
+    def step(self, commands: tuple[float, float, float, float]) -> None:
+        """Advance one dt with the firmware's normalised motor commands u1..u4 in [0, 1]."""
+        dt = self.config.dt
+        ratio = 1.0
+        if self.battery is not None:
+            ratio = self.power.voltage_v / self.config.battery.full_voltage_v
+        speeds = self.motors.step(commands, dt, ratio)
+        self._advance(speeds, dt)
+        if self.config.sensors:
+            self._sample_sensors()
+
+    def step_rotor_speeds(self, speeds: tuple[float, float, float, float], dt: float) -> None:
+        """Advance by dt [s] with rotor speeds [rad/s] (replay). With motors enabled they are
+        the motors' targets; otherwise the rotors spin at them at once (the printed model)."""
+        if self.motors.enabled:
+            cmd = self.motors.command_for_speed
+            speeds = self.motors.step((cmd(speeds[0]), cmd(speeds[1]), cmd(speeds[2]),
+                                       cmd(speeds[3])), dt)
+        self._advance(speeds, dt)
+
+    def _advance(self, speeds: tuple[float, float, float, float], dt: float) -> None:
+        c = self.config
+        quad = c.quad
+        state = self.state
+        z = state[2]
+        t = self.time_s
+        thrust_scale = 1.0
+        if self.atmosphere:
+            thrust_scale = density_ratio(self._altitude_msl(z))
+            self.density = RHO0_KGM3 * thrust_scale
+        force = ZERO3
+        torque = ZERO3
+        if self.drag is not None or self.wind is not None:
+            force, torque = self._aerodynamics(state, t)
+        if self.disturbances is not None:
+            (fx, fy, fz), (tx, ty, tz) = self.disturbances.at(t)
+            force = (force[0] + fx, force[1] + fy, force[2] + fz)
+            torque = (torque[0] + tx, torque[1] + ty, torque[2] + tz)
+        self.state = self.model.step(state, speeds, dt, force, torque, thrust_scale)
+        thrust = quad.b * thrust_scale * (
+            speeds[0] ** 2 + speeds[1] ** 2 + speeds[2] ** 2 + speeds[3] ** 2
+        )
+        self.normal_force_n = 0.0
+        if self.ground is not None and (self.on_ground or self.state[2] <= 0.0):
+            p, v, euler, omega = self.model.pose(self.state)
+            contact = self.ground.resolve(p, v, euler, omega, thrust, quad.m, quad.g, dt)
+            self.on_ground = contact.on_ground
+            self.normal_force_n = contact.normal_force_n
+            self.state = self.model.from_pose(contact.p_ef, contact.v_ef, contact.euler,
+                                              contact.omega_b)
+        if self.battery is not None:
+            self.power = self.battery.step(speeds, self.density, dt)
+        self.rotor_speeds = speeds
+        # What an accelerometer measures: the non-gravitational forces per unit mass, BF.
+        fz_support = self.normal_force_n
+        if fz_support:
+            phi, th, _ = self.model.euler(self.state)
+            sup = (-math.sin(th) * fz_support, math.sin(phi) * math.cos(th) * fz_support,
+                   math.cos(phi) * math.cos(th) * fz_support)
+        else:
+            sup = ZERO3
+        inv_m = 1.0 / quad.m
+        self._specific_force_b = ((force[0] + sup[0]) * inv_m, (force[1] + sup[1]) * inv_m,
+                                  (force[2] + thrust + sup[2]) * inv_m)
+        self.step_count += 1
+        self.time_s += dt
+
+    def _aerodynamics(self, state, t: float) -> tuple[Vec3, Vec3]:
+        """Drag force and torque in BF from the air-relative velocity (wind included)."""
+        p, v_ef, euler, omega = self.model.pose(state)
+        air = ZERO3
+        if self.wind is not None:
+            last = self.air_nwu
+            airspeed = math.sqrt((v_ef[0] - last[0]) ** 2 + (v_ef[1] - last[1]) ** 2
+                                 + (v_ef[2] - last[2]) ** 2)
+            air = self.wind.step(t, max(p[2], 0.0), airspeed)
+        self.air_nwu = air
+        if self.drag is None:
+            return ZERO3, ZERO3
+        phi, th, psi = euler
+        sf, cf = math.sin(phi), math.cos(phi)
+        st, ct = math.sin(th), math.cos(th)
+        sp, cp = math.sin(psi), math.cos(psi)
+        rx, ry, rz = v_ef[0] - air[0], v_ef[1] - air[1], v_ef[2] - air[2]
+        v_air_b = (  # R_B^S (eq 5) times the air-relative velocity in EF
+            ct * cp * rx + ct * sp * ry - st * rz,
+            (sf * st * cp - cf * sp) * rx + (sf * st * sp + cf * cp) * ry + sf * ct * rz,
+            (cf * st * cp + sf * sp) * rx + (cf * st * sp - sf * cp) * ry + cf * ct * rz,
+        )
+        return self.drag.force_body(v_air_b, self.density), self.drag.torque_body(omega)
+
+    def _altitude_msl(self, z: float) -> float:
+        """Altitude above mean sea level [m] of a height z above home, kept inside the ISA
+        table (the world never raises for a vehicle that climbs out of it)."""
+        alt = self.config.home.alt_msl_m + z
+        return MIN_ALT_M if alt < MIN_ALT_M else (MAX_ALT_M if alt > MAX_ALT_M else alt)
+
+    # -- sensors --------------------------------------------------------------------------
+
+    def _sample_sensors(self) -> None:
+        """Sample the IMU every step, and each slower sensor when its period has come due;
+        samples wait in the FIFO / pending slots until take_sensor_frame()."""
+        t_us = self.t_us
+        c = self.config
+        p, v_ef, euler, omega = self.model.pose(self.state)
+        air = isa(self._altitude_msl(p[2]))
+        air_c = air.temperature_k - 273.15
+        self._imu_fifo.append(self.imu.sample(t_us, self._specific_force_b, omega, air_c))
+        due = self._due_us
+        if t_us >= due["baro"]:
+            due["baro"] += self.baro.period_us
+            self._pending["baro"] = self.baro.sample(t_us, air.pressure_pa, air_c)
+        if t_us >= due["power"]:
+            due["power"] += self.power_meter.period_us
+            volts, amps = (self.power.voltage_v, self.power.current_a) if self.power else (
+                c.battery.full_voltage_v, 0.0)
+            self._pending["power"] = self.power_meter.sample(t_us, volts, amps)
+        if t_us >= due["gps"]:
+            due["gps"] += self.gps.period_us
+            self._pending["gps"] = self.gps.sample(t_us, p, v_ef)
+        if t_us >= due["mag"]:
+            due["mag"] += self.mag.period_us
+            self._pending["mag"] = self.mag.sample(t_us, euler)
+
+    def take_sensor_frame(self) -> SensorFrame:
+        """Everything measured since the previous frame: every IMU sample (oldest first) and
+        the newest sample of each slower sensor that came due."""
+        imu = tuple(self._imu_fifo)
+        self._imu_fifo.clear()
+        pending = self._pending
+        frame = SensorFrame(
+            self._frame + 1, self.t_us, imu,
+            pending.pop("baro", None), pending.pop("power", None),
+            pending.pop("gps", None), pending.pop("mag", None),
+        )
+        self._frame += 1
+        return frame
+
+    # -- views ----------------------------------------------------------------------------
+
+    def outputs(self) -> tuple[float, ...]:
+        """(x, y, z, vx, vy, vz, phi, theta, psi, wx, wy, wz) in the paper's frames."""
+        return self.model.outputs(self.state)
