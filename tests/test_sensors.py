@@ -90,6 +90,13 @@ def test_stream_rejects_global_rng() -> None:
 # --- bias random walk -------------------------------------------------------------------
 
 
+def test_drifting_bias_rejects_bad_parameters() -> None:
+    with pytest.raises(ValueError, match="drift_density"):
+        DriftingBias(0.1, -1.0, stream())
+    with pytest.raises(ValueError, match="turn_on_sigma"):
+        DriftingBias(math.nan, 0.0, stream())
+
+
 def test_drifting_bias_variance_grows_linearly() -> None:
     density = 0.3
     noise = stream(21)
@@ -232,6 +239,8 @@ def test_imu_rejects_bad_input() -> None:
         model.sample(0, REST_LEVEL_FLU, (math.inf, 0.0, 0.0), 20.0)
     with pytest.raises(ValueError, match="finite"):
         model.sample(0, REST_LEVEL_FLU, ZERO, math.nan)
+    with pytest.raises(ValueError, match="-273.15"):
+        model.sample(0, REST_LEVEL_FLU, ZERO, -300.0)
     model.sample(2000, REST_LEVEL_FLU, ZERO, 20.0)
     with pytest.raises(ValueError, match="backwards"):
         model.sample(1000, REST_LEVEL_FLU, ZERO, 20.0)

@@ -181,9 +181,10 @@ class ImuModel:
         fx, fy, fz = specific_force_b
         wx, wy, wz = omega_b
         check = fx + fy + fz + wx + wy + wz + temperature_c
-        if check - check != 0.0:
+        if check - check != 0.0 or temperature_c < -273.15:
             raise ValueError(
-                "ImuModel.sample: inputs must be finite, got specific_force_b="
+                "ImuModel.sample: inputs must be finite (and the temperature above -273.15 "
+                "degC), got specific_force_b="
                 f"{specific_force_b!r}, omega_b={omega_b!r}, temperature_c={temperature_c!r}"
             )
         dt_s = self._clock.step_s(t_us)

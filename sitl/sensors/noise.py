@@ -50,6 +50,9 @@ class DriftingBias:
     __slots__ = ("value", "_drift_density", "_noise")
 
     def __init__(self, turn_on_sigma: float, drift_density: float, noise: GaussianStream) -> None:
+        check_finite_nonnegative(
+            "DriftingBias", turn_on_sigma=turn_on_sigma, drift_density=drift_density
+        )
         self.value = turn_on_sigma * noise.next() if turn_on_sigma > 0.0 else 0.0
         self._drift_density = drift_density
         self._noise = noise
