@@ -100,8 +100,9 @@ def test_turbulence_does_not_change_the_sensor_noise_stream():
 def test_wind_pushes_the_vehicle_downwind_through_drag():
     from sitl.wind import steady_wind
 
-    config = WorldConfig(seed=1, sensors=False, steady_wind_nwu=steady_wind(5.0, 270.0),
-                         start_position=(0.0, 0.0, 10.0))
+    # rigid-body: the printed model's rotor Coriolis force (E3) would turn lateral speed into x.
+    config = WorldConfig(dynamics="rigid-body", seed=1, sensors=False,
+                         steady_wind_nwu=steady_wind(5.0, 270.0), start_position=(0.0, 0.0, 10.0))
     world = World(config)
     for _ in range(2000):
         world.step((HOVER_U,) * 4)
