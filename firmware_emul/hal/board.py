@@ -1,0 +1,109 @@
+"""The default flight-controller board: which chip sits on which bus, and the sample feed.
+
+| chip | bus | where |
+| --- | --- | --- |
+| MPU-6000 IMU | SPI ``spi0`` | CS 0 |
+| MS5611 barometer | SPI ``spi0`` | CS 1 |
+| INA226 power monitor | I2C ``i2c0`` | 0x40 |
+| HMC5883L compass | I2C ``i2c0`` | 0x1E |
+| u-blox GNSS | UART ``uart0`` (GPS port) | |
+
+``Board.feed(frame)`` hands each sample of a ``SensorFrame`` to its chip (IMU samples in
+order, oldest first); ``Board.step(frame)`` feeds and then runs the scheduler up to the
+frame's time. A chip can be left out (``BoardConfig(omit=frozenset({"ms5611"}))``): its bus
+position is then empty and its samples are dropped, so the driver's probe fails as on a board
+with a dead chip.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from firmware_emul.hal.clock import SimClock
+from firmware_emul.hal.devices.hmc5883l import Hmc5883l
+from firmware_emul.hal.devices.ina226 import DEFAULT_SHUNT_OHM, Ina226
+from firmware_emul.hal.devices.mpu6000 import Mpu6000
+from firmware_emul.hal.devices.ms5611 import Ms5611, Ms5611Calibration
+from firmware_emul.hal.devices.ublox import UbloxGps, UbloxParams
+from firmware_emul.hal.i2c import I2cBus
+from firmware_emul.hal.scheduler import Scheduler
+from firmware_emul.hal.serial import Uart
+from firmware_emul.hal.spi import SpiBus
+from sitl.samples import SensorFrame
+
+IMU_CS = 0
+BARO_CS = 1
+INA226_ADDRESS = 0x40
+HMC5883L_ADDRESS = 0x1E
+CHIP_NAMES = frozenset({"mpu6000", "ms5611", "ina226", "hmc5883l", "ublox"})
+
+
+@dataclass(frozen=True)
+class BoardConfig:
+    """Board build options.
+
+    omit: chips to leave off the board (names from ``CHIP_NAMES``).
+    ina226_shunt_ohm: the power monitor's shunt [ohm] (default 0.5 milliohm).
+    ms5611_calibration: the barometer's factory PROM (default: the datasheet example part).
+    ublox: receiver settings (start date, leap seconds, geoid separation).
+    spi_floating_miso: what an empty chip select reads, 0x00 or 0xFF.
+    gps_uart_buffer: receive buffer of the GPS UART [bytes].
+    """
+
+    omit: frozenset[str] = frozenset()
+    ina226_shunt_ohm: float = DEFAULT_SHUNT_OHM
+    ms5611_calibration: Ms5611Calibration = field(default_factory=Ms5611Calibration)
+    ublox: UbloxParams = field(default_factory=UbloxParams)
+    spi_floating_miso: int = 0x00
+    gps_uart_buffer: int = 4096
+
+
+class Board:
+    """Clock, scheduler, buses and chips of the default board (see module docstring)."""
+
+    def __init__(self, config: BoardConfig | None = None, start_us: int = 0) -> None:
+        config = config or BoardConfig()
+        unknown = set(config.omit) - CHIP_NAMES
+        if unknown:
+            raise ValueError(f"unknown chip(s) to omit: {sorted(unknown)}; "
+                             f"known: {sorted(CHIP_NAMES)}")
+        self.config = config
+        self.clock = SimClock(start_us)
+        self.scheduler = Scheduler(self.clock)
+        self.spi = SpiBus(self.scheduler, "spi0", config.spi_floating_miso)
+        self.i2c = I2cBus(self.scheduler, "i2c0")
+        self.gps_uart = Uart(self.scheduler, "uart0", config.gps_uart_buffer)
+        omit = config.omit
+        self.mpu6000 = None if "mpu6000" in omit else Mpu6000()
+        self.ms5611 = None if "ms5611" in omit else Ms5611(self.clock, config.ms5611_calibration)
+        self.ina226 = None if "ina226" in omit else Ina226(config.ina226_shunt_ohm)
+        self.hmc5883l = None if "hmc5883l" in omit else Hmc5883l()
+        self.ublox = None if "ublox" in omit else UbloxGps(self.gps_uart, config.ublox)
+        if self.mpu6000 is not None:
+            self.spi.attach(IMU_CS, self.mpu6000)
+        if self.ms5611 is not None:
+            self.spi.attach(BARO_CS, self.ms5611)
+        if self.ina226 is not None:
+            self.i2c.attach(INA226_ADDRESS, self.ina226)
+        if self.hmc5883l is not None:
+            self.i2c.attach(HMC5883L_ADDRESS, self.hmc5883l)
+
+    def feed(self, frame: SensorFrame) -> None:
+        """Give every sample of ``frame`` to its chip (omitted chips drop theirs)."""
+        mpu = self.mpu6000
+        if mpu is not None:
+            for sample in frame.imu:
+                mpu.feed(sample)
+        if frame.baro is not None and self.ms5611 is not None:
+            self.ms5611.feed(frame.baro)
+        if frame.power is not None and self.ina226 is not None:
+            self.ina226.feed(frame.power)
+        if frame.mag is not None and self.hmc5883l is not None:
+            self.hmc5883l.feed(frame.mag)
+        if frame.gps is not None and self.ublox is not None:
+            self.ublox.feed(frame.gps)
+
+    def step(self, frame: SensorFrame) -> int:
+        """Feed ``frame``, then run the scheduler to ``frame.t_us``; returns tasks run."""
+        self.feed(frame)
+        return self.scheduler.run_until(frame.t_us)

@@ -1,0 +1,1 @@
+"""Register-level chip models, filled from the physics' sensor samples via ``feed(sample)``."""
