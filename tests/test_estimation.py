@@ -143,3 +143,137 @@ def test_bad_samples_rejected():
         f.update_mag(MagSample(0, (0.0, 0.0, 0.0)))
     with pytest.raises(ValueError, match="ahrs_rp_p"):
         AttitudeFilterGains(ahrs_rp_p=-1.0)
+
+
+# --- altitude ------------------------------------------------------------------------------
+
+from firmware_emul.estimation.altitude import (  # noqa: E402
+    AltitudeFilter,
+    AltitudeFilterGains,
+    baro_altitude,
+)
+from firmware_emul.estimation.position import PositionFilter, local_tangent_plane  # noqa: E402
+from sitl.samples import BaroSample, GpsSample  # noqa: E402
+
+P0 = 101325.0
+
+
+def isa_pressure(h):
+    return P0 * (1.0 - 0.0065 * h / 288.15) ** (1.0 / 0.190263)
+
+
+def test_baro_altitude_isa():
+    assert baro_altitude(P0, P0) == 0.0
+    assert baro_altitude(isa_pressure(100.0), P0) == pytest.approx(100.0, abs=0.01)
+    assert baro_altitude(89874.6, P0) == pytest.approx(1000.0, abs=0.5)  # ISA table
+    with pytest.raises(ValueError, match="pressure"):
+        baro_altitude(-1.0, P0)
+
+
+def test_altitude_filter_tracks_climb_with_accel_bias():
+    # climb at 1 m/s after 5 s; baro noise 0.3 m (about 3.6 Pa); accelerometer bias 0.2 m/s^2
+    rng = np.random.default_rng(7)
+    f = AltitudeFilter(AltitudeFilterGains(inav_tc_z=2.0))
+    n = 30000
+    noise = rng.normal(0.0, 3.6, n // 20)
+    acc_noise = rng.normal(0.0, 0.1, n)
+    errs, rate_errs = [], []
+    for k in range(n):
+        t = k * 1e-3
+        h = 0.0 if t < 5.0 else t - 5.0
+        v = 0.0 if t < 5.0 else 1.0
+        if k % 20 == 0:  # 50 Hz baro
+            f.update_baro(BaroSample(1000 * k, isa_pressure(h) + noise[k // 20], 25.0))
+        f.update_accel(1000 * k, 0.2 + float(acc_noise[k]))
+        if t > 20.0:
+            est = f.estimate()
+            errs.append(abs(est.altitude - h))
+            rate_errs.append(abs(est.climb_rate - v))
+    est = f.estimate()
+    assert est.valid
+    assert est.accel_bias == pytest.approx(0.2, abs=0.05)
+    assert max(errs) < 0.5
+    assert max(rate_errs) < 0.15
+    f.rezero()
+    assert f.estimate().altitude == pytest.approx(est.altitude - est.baro_altitude, abs=1e-9)
+
+
+def test_altitude_invalid_without_baro():
+    f = AltitudeFilter()
+    assert not f.estimate().valid
+    f.update_baro(BaroSample(0, P0, 25.0))
+    f.update_accel(0, 0.0)
+    f.update_accel(2_000_000, 0.0)
+    assert not f.estimate().valid  # baro stale
+    with pytest.raises(ValueError, match="pressure"):
+        f.update_baro(BaroSample(0, float("nan"), 25.0))
+
+
+# --- position ------------------------------------------------------------------------------
+
+LAT0, LON0 = 52.4, 16.95  # Poznan
+
+
+def test_local_tangent_plane():
+    n, e = local_tangent_plane(LAT0 + 0.001, LON0, LAT0, LON0)
+    assert n == pytest.approx(111.3, abs=0.2) and e == 0.0
+    n, e = local_tangent_plane(LAT0, LON0 + 0.001, LAT0, LON0)
+    assert e == pytest.approx(111.3 * math.cos(math.radians(LAT0)), abs=0.2)
+    with pytest.raises(ValueError, match="latitude"):
+        local_tangent_plane(91.0, 0.0, 0.0, 0.0)
+
+
+def test_position_filter_smooths_gps():
+    # fly east at 2 m/s accelerating north at 0.5 m/s^2 for 4 s; GPS at 10 Hz, 1 m noise
+    rng = np.random.default_rng(11)
+    f = PositionFilter()
+    f.set_origin(LAT0, LON0)
+    n_steps = 20000
+    gps_noise = rng.normal(0.0, 1.0, (n_steps // 100, 2))
+    vel_noise = rng.normal(0.0, 0.1, (n_steps // 100, 2))
+    lat_per_m = 1.0 / 111_250.0
+    errs, raw_errs = [], []
+    for k in range(n_steps):
+        t = k * 1e-3
+        a_n = 0.5 if 5.0 <= t < 9.0 else 0.0
+        v_n = 0.5 * min(max(t - 5.0, 0.0), 4.0)
+        p_n = 0.25 * min(max(t - 5.0, 0.0), 4.0) ** 2 + 2.0 * max(t - 9.0, 0.0)
+        p_e = 2.0 * t
+        if k % 100 == 0:
+            j = k // 100
+            lat = LAT0 + (p_n + float(gps_noise[j, 0])) * lat_per_m
+            n_true, _ = local_tangent_plane(LAT0 + p_n * lat_per_m, LON0, LAT0, LON0)
+            m_east = local_tangent_plane(LAT0, LON0 + 1e-3, LAT0, LON0)[1] / 1e-3
+            lon = LON0 + (p_e + float(gps_noise[j, 1])) / m_east
+            f.update_gps(GpsSample(1000 * k, lat, lon, 100.0,
+                                   (float(v_n + vel_noise[j, 0]), float(2.0 + vel_noise[j, 1]), 0.0),
+                                   3, 12, 1.0, 1.5, 0.1))
+            if t > 3.0:
+                n_gps, e_gps = local_tangent_plane(lat, lon, LAT0, LON0)
+                raw_errs.append(math.hypot(n_gps - n_true, e_gps - p_e))
+        f.update_accel(1000 * k, a_n, 0.0)
+        if t > 3.0 and k % 100 == 50:
+            est = f.estimate()
+            n_true, _ = local_tangent_plane(LAT0 + p_n * lat_per_m, LON0, LAT0, LON0)
+            errs.append(math.hypot(est.north - n_true, est.east - p_e))
+    est = f.estimate()
+    assert est.valid
+    rms = math.sqrt(sum(e * e for e in errs) / len(errs))
+    rms_raw = math.sqrt(sum(e * e for e in raw_errs) / len(raw_errs))
+    print(f"position rms error {rms:.3f} m (raw GPS {rms_raw:.3f} m)")
+    assert rms < 0.5 * rms_raw
+    assert est.v_east == pytest.approx(2.0, abs=0.3)  # 3 sigma of the 0.1 m/s GPS velocity
+    assert est.v_north == pytest.approx(2.0, abs=0.3)
+
+
+def test_position_needs_a_good_fix():
+    f = PositionFilter()
+    f.update_gps(GpsSample(0, LAT0, LON0, 100.0, (0.0, 0.0, 0.0), 2, 12, 1.0, 1.5, 0.1))
+    assert not f.estimate().valid and f.origin is None  # 2D fix ignored
+    f.update_gps(GpsSample(0, LAT0, LON0, 100.0, (0.0, 0.0, 0.0), 3, 5, 1.0, 1.5, 0.1))
+    assert not f.estimate().valid  # too few satellites
+    f.update_gps(GpsSample(0, LAT0, LON0, 100.0, (0.0, 0.0, 0.0), 3, 10, 1.0, 1.5, 0.1))
+    assert f.estimate().valid and f.origin == (LAT0, LON0)
+    f.update_accel(0, 0.0, 0.0)
+    f.update_accel(1_500_000, 0.0, 0.0)
+    assert not f.estimate().valid  # GPS timed out
