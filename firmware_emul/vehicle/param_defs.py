@@ -1,0 +1,196 @@
+"""The vehicle's parameter table: ArduPilot Copter names where ArduPilot has one, ours (marked
+"ours" in the description) where it has none.
+
+Defaults are chosen for the paper's vehicle (Gardecki et al. section 7: m = 2.3 kg,
+Ix = 0.025 kg m^2, motors linear in speed up to 35 rad/s, hover 22.157 rad/s, first-order motor
+lag 0.04 s) and may be retuned. Units are ArduPilot's (cm, cm/s, cdeg, deg/s, mAh, V, ms) except
+the attitude rate and angle PIDs, whose units follow this firmware's controllers (rate PIDs map
+a rate error in rad/s to an angular acceleration in rad/s^2; ArduPilot's map it to a normalised
+motor output, so its numbers do not carry over).
+"""
+
+from __future__ import annotations
+
+from firmware_emul.vehicle.params import ParamDef, ParamStore
+
+STREAM_GROUPS: tuple[str, ...] = (
+    "RAW_SENS", "EXT_STAT", "RC_CHAN", "RAW_CTRL", "POSITION",
+    "EXTRA1", "EXTRA2", "EXTRA3", "PARAMS", "ADSB",
+)
+"""ArduPilot's telemetry stream groups (SRn_<group>, message rate in Hz)."""
+
+STREAM_LINKS = 3
+"""SR0_* .. SR2_*: one set of stream rates per link."""
+
+
+def _f(name: str, default: float, lo: float, hi: float, units: str, text: str) -> ParamDef:
+    return ParamDef(name, float(default), float(lo), float(hi), "float", units, text)
+
+
+def _i(name: str, default: int, lo: int, hi: int, units: str, text: str) -> ParamDef:
+    return ParamDef(name, default, lo, hi, "int", units, text)
+
+
+def _rate_pid(axis: str, label: str, p: float, i: float, d: float, imax: float,
+              fltd: float) -> tuple[ParamDef, ...]:
+    prefix = f"ATC_RAT_{axis}_"
+    return (
+        _f(prefix + "P", p, 0, 500, "1/s", f"{label} rate PID P gain"),
+        _f(prefix + "I", i, 0, 500, "1/s^2", f"{label} rate PID I gain"),
+        _f(prefix + "D", d, 0, 50, "", f"{label} rate PID D gain"),
+        _f(prefix + "IMAX", imax, 0, 1000, "rad/s^2", f"{label} rate PID integrator limit"),
+        _f(prefix + "FLTD", fltd, 0, 500, "Hz",
+           f"{label} rate PID derivative filter cutoff, 0 = off"),
+    )
+
+
+def _paper_pid(axis: str, label: str, p: float, i: float, d: float, imax: float,
+               fltd: float) -> tuple[ParamDef, ...]:
+    prefix = f"PAP_{axis}_"
+    ours = f"ours: {label} angle PID of the paper structure (ATC_STRUCT = 1)"
+    return (
+        _f(prefix + "P", p, 0, 1000, "1/s^2", f"{ours}, P gain"),
+        _f(prefix + "I", i, 0, 1000, "1/s^3", f"{ours}, I gain"),
+        _f(prefix + "D", d, 0, 200, "1/s", f"{ours}, D gain"),
+        _f(prefix + "IMAX", imax, 0, 1000, "rad/s^2", f"{ours}, integrator limit"),
+        _f(prefix + "FLTD", fltd, 0, 500, "Hz", f"{ours}, derivative filter cutoff, 0 = off"),
+    )
+
+
+def _stream_rates() -> tuple[ParamDef, ...]:
+    return tuple(
+        _i(f"SR{n}_{group}", 0, 0, 50, "Hz", f"Link {n} telemetry rate of the {group} group")
+        for n in range(STREAM_LINKS)
+        for group in STREAM_GROUPS
+    )
+
+
+_FS_ACTIONS = "0 none, 1 LAND, 2 RTL, 3 SmartRTL or RTL (RTL here), 4 SmartRTL or LAND (LAND here)"
+
+PARAM_DEFS: tuple[ParamDef, ...] = (
+    # --- identity ----------------------------------------------------------------------
+    _i("SYSID_THISMAV", 1, 1, 255, "", "MAVLink system id of this vehicle"),
+    _i("SYSID_MYGCS", 255, 1, 255, "", "MAVLink system id of the ground station (GCS failsafe)"),
+    _i("FRAME_CLASS", 1, 1, 1, "", "Frame class: 1 quad (the only one)"),
+    _i("FRAME_TYPE", 0, 0, 0, "", "Frame type: 0 plus (the paper's layout, the only one)"),
+    # --- failsafes ---------------------------------------------------------------------
+    _i("FS_GCS_ENABLE", 0, 0, 5, "",
+       "GCS failsafe: 0 disabled, 1 RTL, 2 continue in AUTO else RTL, 3 SmartRTL or RTL "
+       "(RTL here), 4 SmartRTL or LAND (LAND here), 5 LAND"),
+    _f("FS_GCS_TIMEOUT", 5, 2, 120, "s", "GCS heartbeat loss time before the GCS failsafe"),
+    _i("FS_SENS_ENABLE", 1, 0, 1, "",
+       "ours: sensor-link failsafe: 0 disabled, 1 LAND, then disarm after FS_SENS_DISARM"),
+    _i("FS_SENS_TIMEOUT", 500, 10, 10000, "ms",
+       "ours: firmware time without a sensor frame before the sensor-link failsafe"),
+    _f("FS_SENS_DISARM", 3, 0, 60, "s",
+       "ours: time after the sensor-link failsafe's LAND at which the motors are disarmed"),
+    _i("BATT_MONITOR", 4, 0, 4, "", "Battery monitor: 0 none, 4 voltage and current"),
+    _i("BATT_CAPACITY", 5000, 0, 1000000, "mAh", "Battery capacity (the 4S 5.0 Ah pack)"),
+    _f("BATT_LOW_VOLT", 14.0, 0, 100, "V",
+       "Low-battery failsafe voltage (3.5 V per cell of 4S), 0 = off"),
+    _f("BATT_CRT_VOLT", 13.2, 0, 100, "V",
+       "Critical-battery failsafe voltage (3.3 V per cell of 4S), 0 = off"),
+    _i("BATT_LOW_TIMER", 10, 0, 120, "s",
+       "Time the voltage must stay below a threshold before the failsafe"),
+    _f("BATT_LOW_MAH", 0, 0, 1000000, "mAh", "Low-battery failsafe remaining capacity, 0 = off"),
+    _f("BATT_CRT_MAH", 0, 0, 1000000, "mAh",
+       "Critical-battery failsafe remaining capacity, 0 = off"),
+    _i("BATT_FS_LOW_ACT", 0, 0, 4, "", f"Low-battery failsafe action: {_FS_ACTIONS}"),
+    _i("BATT_FS_CRT_ACT", 0, 0, 4, "", f"Critical-battery failsafe action: {_FS_ACTIONS}"),
+    _f("BATT_ARM_VOLT", 0, 0, 100, "V", "Minimum battery voltage to arm, 0 = no check"),
+    # --- arming ------------------------------------------------------------------------
+    _i("ARMING_CHECK", 1, 0, (1 << 21) - 1, "",
+       "Pre-arm checks bitmask: 0 none, 1 all, 2 baro, 4 compass, 8 GPS, 16 INS, "
+       "256 battery, 8192 system (AHRS)"),
+    _f("ARMING_RATE_MAX", 5, 0.5, 90, "deg/s",
+       "ours: largest body rate at which the vehicle counts as still for arming"),
+    _f("ARMING_ACC_ERR", 0.75, 0.05, 5, "m/s^2",
+       "ours: largest | |accel| - g | at which the vehicle counts as still for arming"),
+    _i("DISARM_DELAY", 10, 0, 127, "s", "Auto-disarm delay after landing, 0 = never"),
+    # --- attitude control --------------------------------------------------------------
+    _i("ATC_STRUCT", 0, 0, 1, "",
+       "ours: attitude structure: 0 cascade (angle P -> rate PID), 1 paper (PID per Euler angle)"),
+    *_rate_pid("RLL", "Roll", 25.0, 10.0, 0.4, 20.0, 20.0),
+    *_rate_pid("PIT", "Pitch", 25.0, 10.0, 0.4, 20.0, 20.0),
+    *_rate_pid("YAW", "Yaw", 10.0, 2.0, 0.0, 10.0, 0.0),
+    _f("ATC_ANG_RLL_P", 7.0, 0, 50, "1/s", "Roll angle P: angle error to rate target"),
+    _f("ATC_ANG_PIT_P", 7.0, 0, 50, "1/s", "Pitch angle P: angle error to rate target"),
+    _f("ATC_ANG_YAW_P", 4.0, 0, 50, "1/s", "Yaw angle P: angle error to rate target"),
+    _f("ATC_RATE_R_MAX", 360, 0, 1080, "deg/s", "Roll rate target limit, 0 = none"),
+    _f("ATC_RATE_P_MAX", 360, 0, 1080, "deg/s", "Pitch rate target limit, 0 = none"),
+    _f("ATC_RATE_Y_MAX", 120, 0, 1080, "deg/s", "Yaw rate target limit, 0 = none"),
+    *_paper_pid("RLL", "roll", 80.0, 2.0, 16.0, 20.0, 25.0),
+    *_paper_pid("PIT", "pitch", 80.0, 2.0, 16.0, 20.0, 25.0),
+    *_paper_pid("YAW", "yaw", 16.0, 0.2, 8.0, 10.0, 10.0),
+    _i("ANGLE_MAX", 3000, 1000, 8000, "cdeg", "Largest lean angle"),
+    # --- position control (ArduPilot's defaults and units) ------------------------------
+    _f("PSC_POSZ_P", 1.0, 0, 10, "1/s", "Altitude error to climb-rate target"),
+    _f("PSC_VELZ_P", 5.0, 0, 20, "1/s", "Climb-rate error to vertical-acceleration target"),
+    _f("PSC_ACCZ_P", 0.5, 0, 5, "", "Vertical-acceleration PID P gain"),
+    _f("PSC_ACCZ_I", 1.0, 0, 10, "", "Vertical-acceleration PID I gain"),
+    _f("PSC_POSXY_P", 1.0, 0, 10, "1/s", "Horizontal position error to velocity target"),
+    _f("PSC_VELXY_P", 2.0, 0, 20, "1/s", "Horizontal velocity PID P gain"),
+    _f("PSC_VELXY_I", 1.0, 0, 20, "1/s^2", "Horizontal velocity PID I gain"),
+    _f("PSC_VELXY_D", 0.5, 0, 5, "", "Horizontal velocity PID D gain"),
+    # --- pilot, navigation, RTL, land --------------------------------------------------
+    _f("PILOT_TKOFF_ALT", 0, 0, 1000, "cm", "Pilot takeoff altitude, 0 = none"),
+    _i("PILOT_SPEED_UP", 250, 50, 500, "cm/s", "Largest pilot climb rate"),
+    _i("PILOT_SPEED_DN", 0, 0, 500, "cm/s", "Largest pilot descent rate, 0 = PILOT_SPEED_UP"),
+    _f("WPNAV_SPEED", 500, 20, 2000, "cm/s", "Horizontal speed between waypoints"),
+    _f("WPNAV_SPEED_UP", 250, 10, 1000, "cm/s", "Climb rate between waypoints"),
+    _f("WPNAV_SPEED_DN", 150, 10, 500, "cm/s", "Descent rate between waypoints"),
+    _f("WPNAV_RADIUS", 200, 5, 1000, "cm", "Distance at which a waypoint counts as reached"),
+    _f("WPNAV_ACCEL", 250, 50, 500, "cm/s^2", "Horizontal acceleration between waypoints"),
+    _i("RTL_ALT", 1500, 200, 300000, "cm", "RTL return altitude above home"),
+    _i("RTL_ALT_FINAL", 0, 0, 1000, "cm", "RTL final altitude, 0 = land"),
+    _i("RTL_SPEED", 0, 0, 2000, "cm/s", "RTL horizontal speed, 0 = WPNAV_SPEED"),
+    _i("RTL_LOIT_TIME", 5000, 0, 60000, "ms", "RTL loiter time above home before descending"),
+    _i("LAND_SPEED", 50, 30, 200, "cm/s", "Descent rate of the final landing stage"),
+    _i("LAND_SPEED_HIGH", 0, 0, 500, "cm/s", "Descent rate above LAND_ALT_LOW, 0 = WPNAV_SPEED_DN"),
+    _i("LAND_ALT_LOW", 1000, 100, 10000, "cm", "Altitude below which LAND_SPEED applies"),
+    # --- motors and airframe -----------------------------------------------------------
+    _f("MOT_SPIN_ARM", 0.10, 0, 0.2, "",
+       "Command while armed on the ground (fraction of max rotor speed)"),
+    _f("MOT_SPIN_MIN", 0.15, 0, 0.5, "",
+       "Lowest command in flight (fraction of max rotor speed)"),
+    _f("MOT_SPIN_MAX", 1.0, 0.9, 1.0, "", "Highest command (fraction of max rotor speed)"),
+    _f("FRAME_MASS", 2.3, 0.05, 50, "kg", "ours: vehicle mass (paper m)"),
+    _f("FRAME_ARM_LEN", 0.2825, 0.02, 2, "m", "ours: centre to rotor axis (paper l)"),
+    _f("FRAME_IXX", 0.025, 1e-5, 10, "kg m^2", "ours: moment of inertia about body x (paper Ix)"),
+    _f("FRAME_IYY", 0.023, 1e-5, 10, "kg m^2", "ours: moment of inertia about body y (paper Iy)"),
+    _f("FRAME_IZZ", 0.0475, 1e-5, 10, "kg m^2", "ours: moment of inertia about body z (paper Iz)"),
+    _f("FRAME_THRUST_K", 0.01149, 1e-6, 1, "N s^2", "ours: rotor thrust coefficient (paper b)"),
+    _f("FRAME_DRAG_K", 0.001, 1e-7, 1, "N m s^2", "ours: rotor drag-torque coefficient (paper d)"),
+    _f("FRAME_WMAX", 35.0, 1, 10000, "rad/s", "ours: rotor speed at full command"),
+    _f("FRAME_MOT_TC", 0.04, 0, 1, "s", "ours: motor first-order lag time constant"),
+    # --- telemetry, sensors, scheduler -------------------------------------------------
+    *_stream_rates(),
+    _i("INS_GYRO_FILTER", 20, 0, 256, "Hz", "Gyro low-pass cutoff, 0 = off"),
+    _i("INS_ACCEL_FILTER", 20, 0, 256, "Hz", "Accelerometer low-pass cutoff, 0 = off"),
+    _i("SCHED_LOOP_RATE", 500, 50, 2000, "Hz", "Main (attitude) loop rate"),
+)
+"""Every parameter of the vehicle."""
+
+
+def default_store() -> ParamStore:
+    """A fresh ParamStore of PARAM_DEFS at their defaults."""
+    return ParamStore(PARAM_DEFS)
+
+
+def _table_number(value: float) -> str:
+    return str(value) if isinstance(value, int) else f"{value:g}"
+
+
+def param_table_markdown(defs: tuple[ParamDef, ...] = PARAM_DEFS) -> str:
+    """The Markdown table of ``defs`` in index order (name, default, range, units,
+    description), as docs/vehicle.md carries it."""
+    rows = [
+        "| name | default | range | units | description |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for d in sorted(defs, key=lambda d: d.name):
+        rows.append(
+            f"| {d.name} | {_table_number(d.default)} | {_table_number(d.minimum)} .. "
+            f"{_table_number(d.maximum)} | {d.units} | {d.description} |"
+        )
+    return "\n".join(rows) + "\n"
