@@ -7,9 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from firmware_emul.estimation.altitude import AltitudeFilter, AltitudeFilterGains, baro_altitude
 from firmware_emul.estimation.attitude import AttitudeFilterGains, MahonyFilter
+from firmware_emul.estimation.position import PositionFilter, local_tangent_plane
 from sitl.frames import euler_to_quat, quat_to_euler, quat_to_matrix, transpose, wrap_pi
-from sitl.samples import ImuSample, MagSample
+from sitl.samples import BaroSample, GpsSample, ImuSample, MagSample
 
 G = 9.81
 MAG_NED = (0.21, 0.01, 0.42)  # gauss, a mid-latitude field
@@ -147,14 +149,6 @@ def test_bad_samples_rejected():
 
 # --- altitude ------------------------------------------------------------------------------
 
-from firmware_emul.estimation.altitude import (  # noqa: E402
-    AltitudeFilter,
-    AltitudeFilterGains,
-    baro_altitude,
-)
-from firmware_emul.estimation.position import PositionFilter, local_tangent_plane  # noqa: E402
-from sitl.samples import BaroSample, GpsSample  # noqa: E402
-
 P0 = 101325.0
 
 
@@ -246,7 +240,8 @@ def test_position_filter_smooths_gps():
             m_east = local_tangent_plane(LAT0, LON0 + 1e-3, LAT0, LON0)[1] / 1e-3
             lon = LON0 + (p_e + float(gps_noise[j, 1])) / m_east
             f.update_gps(GpsSample(1000 * k, lat, lon, 100.0,
-                                   (float(v_n + vel_noise[j, 0]), float(2.0 + vel_noise[j, 1]), 0.0),
+                                   (float(v_n + vel_noise[j, 0]),
+                                    float(2.0 + vel_noise[j, 1]), 0.0),
                                    3, 12, 1.0, 1.5, 0.1))
             if t > 3.0:
                 n_gps, e_gps = local_tangent_plane(lat, lon, LAT0, LON0)
