@@ -26,7 +26,9 @@ lint: setup
 test: setup lint
 	$(PY) -m pytest
 
+# RotorPy, the peer of the physics bench, lives in bench/.venv, never in the project's env.
 bench: setup
+	bash bench/setup_rotorpy.sh
 	$(PY) bench/physics.py
 
 clean:
