@@ -141,3 +141,26 @@ def test_demo_prints_a_table(capsys):
     text = capsys.readouterr().out
     assert "22.157" in text
     assert text.count("\n") > 8
+
+
+def test_with_additions_changes_the_flight(tmp_path, capsys):
+    # Start on the ground at the origin: with ground contact a schedule below hover stays put,
+    # the printed model alone falls through z = 0.
+    src = write(tmp_path / "m.csv", "t,w1,w2,w3,w4\n0,15,15,15,15\n1,15,15,15,15\n")
+    pure, grounded = tmp_path / "pure.csv", tmp_path / "ground.csv"
+    assert main(["replay", src, "--out", str(pure)]) == 0
+    assert main(["replay", src, "--out", str(grounded), "--with", "ground,motors"]) == 0
+    assert read_states(pure)[1][-1][3] < -1.0
+    assert read_states(grounded)[1][-1][3] == 0.0
+    windy = tmp_path / "windy.csv"
+    fast = write(tmp_path / "f.csv", f"t,w1,w2,w3,w4\n0,{W + 2},{W + 2},{W + 2},{W + 2}\n"
+                 f"2,{W},{W},{W},{W}\n")
+    assert main(["replay", fast, "--out", str(windy), "--with", "all", "--wind", "6,90",
+                 "--turbulence", "light", "--seed", "4"]) == 0
+    final = read_states(windy)[1][-1]
+    assert final[2] > 0.0  # wind from the east pushes it west: NWU y positive
+    assert main(["replay", src, "--out", str(tmp_path / "x.csv"), "--with", "sails"]) == 2
+    assert "--with 'sails': unknown addition" in capsys.readouterr().err
+    assert main(["replay", src, "--out", str(tmp_path / "x.csv"), "--with", "wind",
+                 "--wind", "fast"]) == 2
+    assert "--wind 'fast'" in capsys.readouterr().err
