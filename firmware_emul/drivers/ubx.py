@@ -106,7 +106,7 @@ def decode_nav_pvt(payload: bytes) -> NavPvt:
     f = _NAV_PVT.unpack(payload)
     return NavPvt(
         itow_ms=f[0], fix_type=f[10], gnss_fix_ok=bool(f[11] & 1), num_sv=f[13],
-        lon_deg=f[14] * 1e-7, lat_deg=f[15] * 1e-7, height_m=f[16] * 1e-3, h_msl_m=f[17] * 1e-3,
-        h_acc_m=f[18] * 1e-3, v_acc_m=f[19] * 1e-3,
-        vel_ned=(f[20] * 1e-3, f[21] * 1e-3, f[22] * 1e-3), s_acc_mps=f[25] * 1e-3,
+        lon_deg=f[14] / 1e7, lat_deg=f[15] / 1e7, height_m=f[16] / 1000.0,
+        h_msl_m=f[17] / 1000.0, h_acc_m=f[18] / 1000.0, v_acc_m=f[19] / 1000.0,
+        vel_ned=(f[20] / 1000.0, f[21] / 1000.0, f[22] / 1000.0), s_acc_mps=f[25] / 1000.0,
     )
