@@ -8,10 +8,12 @@ from dataclasses import dataclass
 
 import pytest
 
+from firmware_emul.control.altitude import AltitudeController, AltitudeGains
 from firmware_emul.control.attitude import AttitudeController, AttitudeGains, AttitudeTarget
 from firmware_emul.control.gains import ardupilot_names, from_ardupilot, to_ardupilot
 from firmware_emul.control.mixer import Mixer
 from firmware_emul.control.pid import Pid, PidGains, lowpass_alpha
+from firmware_emul.control.position import PositionController, PositionGains
 from sitl.dynamics import make_model
 from sitl.frames import euler_paper_to_ned, rates_paper_to_frd
 
@@ -226,3 +228,74 @@ def test_closed_loop_90deg_yaw_step(structure):
     assert overshoot <= 10.0
     assert steady <= 1.0
     assert cross <= 1.0
+
+
+# --- altitude and position controllers ----------------------------------------------------
+
+
+def test_altitude_hover_feed_forward_and_tilt_compensation():
+    ctl = AltitudeController()
+    out = ctl.update(10.0, 10.0, 0.0, 0.0, 0.0, 0.0, 0.02)
+    assert out.thrust == pytest.approx(2.3 * 9.81)
+    out = AltitudeController().update(10.0, 10.0, 0.0, 0.0, math.radians(30.0), 0.0, 0.02)
+    assert out.thrust == pytest.approx(2.3 * 9.81 / math.cos(math.radians(30.0)))
+    out = AltitudeController().update(10.0, 10.0, 0.0, 0.0, math.radians(80.0), 0.0, 0.02)
+    assert out.thrust == pytest.approx(2.3 * 9.81 / 0.5)  # boost limited
+    out = AltitudeController().update(100.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.02)
+    assert out.climb_target == pytest.approx(2.5)  # PILOT_SPEED_UP
+    assert out.accel_target == pytest.approx(2.5)  # PILOT_ACCEL_Z
+
+
+def test_altitude_closed_loop_with_mass_error():
+    # point mass 2.6 kg (the controller assumes 2.3 kg), thrust through a 0.04 s lag, 50 Hz
+    ctl = AltitudeController()
+    dt, mass, h, v, thrust, lag = 0.02, 2.6, 0.0, 0.0, 2.3 * 9.81, 1.0 - math.exp(-0.02 / 0.08)
+    accel, peak_climb = 0.0, 0.0
+    for _ in range(int(20.0 / dt)):
+        demand = ctl.update(10.0, h, v, accel, 0.0, 0.0, dt)
+        thrust += lag * (demand.thrust - thrust)  # thrust ~ w^2: twice the speed lag's rate
+        accel = thrust / mass - 9.81
+        v += accel * dt
+        h += v * dt
+        peak_climb = max(peak_climb, v)
+    assert h == pytest.approx(10.0, abs=0.05)
+    assert abs(v) < 0.02
+    assert peak_climb <= 2.5 + 0.1
+    climb = AltitudeController().update_climb(-5.0, 0.0, 0.0, 0.0, 0.0, dt)
+    assert climb.climb_target == pytest.approx(-1.5)  # PILOT_SPEED_DN
+
+
+def test_position_lean_signs_with_yaw():
+    ctl = PositionController()
+    out = ctl.update((10.0, 0.0), (0.0, 0.0), (0.0, 0.0), 0.0, 0.02)  # target north, facing N
+    assert out.pitch < 0.0 and out.roll == pytest.approx(0.0)  # nose down
+    out = PositionController().update((0.0, 10.0), (0.0, 0.0), (0.0, 0.0), 0.0, 0.02)
+    assert out.roll > 0.0 and out.pitch == pytest.approx(0.0)  # east is right: roll right
+    out = PositionController().update((0.0, 10.0), (0.0, 0.0), (0.0, 0.0), math.pi / 2, 0.02)
+    assert out.pitch < 0.0 and abs(out.roll) < 1e-12  # facing east: east is forward
+    out = PositionController().update((1000.0, 0.0), (0.0, 0.0), (-20.0, 0.0), 0.0, 0.02)
+    assert out.limited and out.pitch == pytest.approx(-math.radians(30.0))  # ANGLE_MAX
+    assert out.velocity_target == pytest.approx((5.0, 0.0))  # WPNAV_SPEED
+
+
+def test_position_closed_loop_point_mass():
+    # lean angles act at once: a_fwd = -g tan(pitch), a_right = g tan(roll) / cos(pitch)
+    ctl = PositionController()
+    dt, yaw = 0.02, math.radians(30.0)
+    p, v, top_speed = [0.0, 0.0], [0.0, 0.0], 0.0
+    for _ in range(int(30.0 / dt)):
+        out = ctl.update((20.0, -15.0), tuple(p), tuple(v), yaw, dt)
+        a_fwd = -9.81 * math.tan(out.pitch)
+        a_right = 9.81 * math.tan(out.roll) / math.cos(out.pitch)
+        a_n = a_fwd * math.cos(yaw) - a_right * math.sin(yaw)
+        a_e = a_fwd * math.sin(yaw) + a_right * math.cos(yaw)
+        v = [v[0] + a_n * dt, v[1] + a_e * dt]
+        p = [p[0] + v[0] * dt, p[1] + v[1] * dt]
+        top_speed = max(top_speed, math.hypot(*v))
+    assert p == pytest.approx([20.0, -15.0], abs=0.05)
+    assert top_speed <= 5.0 * 1.1, top_speed
+    with pytest.raises(ValueError, match="ANGLE_MAX"):
+        PositionGains(angle_max=2.0)
+    with pytest.raises(ValueError, match="finite"):
+        ctl.update((float("nan"), 0.0), (0.0, 0.0), (0.0, 0.0), 0.0, dt)
+    assert AltitudeGains().pilot_speed_up == pytest.approx(2.5)
