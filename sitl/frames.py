@@ -144,15 +144,23 @@ def euler_to_quat(phi: float, theta: float, psi: float) -> Quat:
 def quat_to_euler(q: Quat) -> Vec3:
     """Unit quaternion (w, x, y, z) -> 3-2-1 Euler angles (phi, theta, psi) [rad].
 
-    phi and psi in (-pi, pi], theta in [-pi/2, pi/2]; at theta = +-pi/2 (gimbal lock) the
-    split between phi and psi is arbitrary, but the attitude is still exact.
+    phi and psi in (-pi, pi], theta in [-pi/2, pi/2]. At theta = +-pi/2 (gimbal lock) only
+    phi -+ psi is defined: phi = 0 is returned and psi carries the rest, so the attitude of the
+    returned angles is still exact (to 1e-15 at the lock, 1e-7 at the switch-over).
     """
     w, x, y, z = q
+    r00 = 1.0 - 2.0 * (y * y + z * z)
+    r10 = 2.0 * (x * y + w * z)
+    cos_theta = math.hypot(r00, r10)
+    theta = math.atan2(2.0 * (w * y - z * x), cos_theta)
+    if cos_theta < 1e-8:
+        # Gimbal lock: only phi -+ psi is defined; put it all in psi (phi = 0).
+        psi = math.atan2(-2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z))
+        return (0.0, theta, math.pi if psi == -math.pi else psi)
     phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    sin_theta = 2.0 * (w * y - z * x)
-    theta = math.asin(max(-1.0, min(1.0, sin_theta)))
-    psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return (phi, theta, psi)
+    psi = math.atan2(r10, r00)
+    # atan2 returns -pi for a -0.0 numerator; the documented range is (-pi, pi].
+    return (math.pi if phi == -math.pi else phi, theta, math.pi if psi == -math.pi else psi)
 
 
 def quat_to_matrix(q: Quat) -> Mat3:
