@@ -1,0 +1,5 @@
+"""The physics <-> firmware link: a versioned binary codec (``codec``) and two transports
+that carry it, UDP between two processes (``udp``) and in-process without sockets
+(``inprocess``). Both transports round-trip every frame through the same codec, so they give
+the same trajectory for the same seed. Byte-by-byte description: ``docs/link-protocol.md``.
+"""
