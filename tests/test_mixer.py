@@ -79,7 +79,7 @@ def test_frd_sign_conventions():
 def test_yaw_reduced_first_roll_pitch_kept():
     hover = PAPER.m * PAPER.g
     out = MIXER.mix(hover, 2.0, -1.5, 5.0)  # huge yaw demand
-    thrust, (tx, ty, tz) = MIXER.forward(out.speeds)[0], MIXER.forward(out.speeds)[1:]
+    thrust, tx, ty, tz = MIXER.forward(out.speeds)
     assert out.limit_yaw and not out.limit_roll and not out.limit_pitch
     assert tx == pytest.approx(2.0, abs=1e-9) and ty == pytest.approx(-1.5, abs=1e-9)
     assert 0.0 < tz < 5.0
