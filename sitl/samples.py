@@ -68,6 +68,23 @@ class MagSample:
 
 
 @dataclass(frozen=True, slots=True)
+class TruthSample:
+    """The physics' true state, for SIMSTATE and logs only (no flight code may read it):
+    attitude roll, pitch, yaw [rad, FRD to NED], body rates [rad/s, FRD], position
+    [deg, deg, m MSL], velocity [m/s, NED]."""
+
+    t_us: int
+    roll: float
+    pitch: float
+    yaw: float
+    rates_frd: Vec3
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    vel_ned: Vec3
+
+
+@dataclass(frozen=True, slots=True)
 class SensorFrame:
     """Everything the physics delivers at one exchange: every IMU sample since the previous
     frame (oldest first, as a FIFO delivers them) and the slower sensors when they are due."""
@@ -79,6 +96,7 @@ class SensorFrame:
     power: PowerSample | None = None
     gps: GpsSample | None = None
     mag: MagSample | None = None
+    truth: TruthSample | None = None
 
 
 @dataclass(frozen=True, slots=True)
