@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -79,6 +80,15 @@ def test_set_in_range_and_int_from_float() -> None:
     assert isinstance(s.get("SYSID_THISMAV"), int)
     assert s.set("FS_GCS_TIMEOUT", 2) == 2.0 and isinstance(s.get("FS_GCS_TIMEOUT"), float)
     assert s.set("SYSID_THISMAV", 255) == 255
+
+
+def test_float32_rounding_at_a_bound_means_the_bound() -> None:
+    s = default_store()
+    sent = float(np.float32(0.9))  # what a PARAM_SET of 0.9 carries
+    assert sent < 0.9
+    assert s.set("MOT_SPIN_MAX", sent) == 0.9
+    with pytest.raises(ParamError, match="MOT_SPIN_MAX: 0.8999 out of range"):
+        s.set("MOT_SPIN_MAX", 0.8999)
 
 
 @pytest.mark.parametrize(

@@ -33,6 +33,20 @@ _INT_TOLERANCE = 1e-6
 every value as float32)."""
 
 
+_FLOAT32_EPS = 2.0**-23
+"""Relative spacing of float32 values: a bound sent through MAVLink's float32 (e.g. 0.9 arrives
+as 0.899999976) may miss the bound by this much and still means the bound."""
+
+
+def _snap_to_bounds(value: ParamValue, lo: ParamValue, hi: ParamValue) -> ParamValue:
+    """``value``, or the bound it misses by no more than float32 rounding."""
+    if value < lo and lo - value <= _FLOAT32_EPS * abs(lo):
+        return lo
+    if value > hi and value - hi <= _FLOAT32_EPS * abs(hi):
+        return hi
+    return value
+
+
 class ParamError(ValueError):
     """A parameter name, value or file line was refused; the message names it and the value."""
 
@@ -98,6 +112,7 @@ class ParamDef:
             stored = int(nearest)
         else:
             stored = float(value)
+        stored = _snap_to_bounds(stored, self.minimum, self.maximum)
         if not self.minimum <= stored <= self.maximum:
             raise ParamError(
                 f"{self.name}: {value!r} out of range [{self.minimum!r}, {self.maximum!r}]"
