@@ -292,3 +292,16 @@ def test_typical_frame_encodes_and_decodes_well_under_30_us() -> None:
             codec.decode(codec.encode_sensors(frame))
         best = min(best, (time.perf_counter() - start) / n)
     assert best < 30e-6, f"{best * 1e6:.1f} us per SENSORS encode+decode"
+
+
+def test_the_link_pulls_in_nothing_of_the_physics() -> None:
+    """The firmware imports sitl.link: it must not drag the world (or numpy) along."""
+    import subprocess
+    import sys
+
+    code = ("import sys, sitl.link; print(sorted(m for m in sys.modules if m.startswith('sitl')"
+            " or m == 'numpy'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == str(["sitl", "sitl.link", "sitl.link.codec", "sitl.link.inprocess",
+                               "sitl.link.udp", "sitl.samples"])
