@@ -198,3 +198,43 @@ def test_imu_tick_speed() -> None:
           f"{feed_us:.1f} us")
     assert imu.health().samples == 2 * n
     assert tick_us < 200.0  # shared 2-core machine: the figure is reported, the bound is loose
+
+
+@pytest.mark.parametrize("phase", range(10))
+def test_baro_delivers_the_fed_pressures_without_adding_noise(phase: int) -> None:
+    """The MS5611 driver on the board, fed 50 Hz samples with the physics' noise (pressure
+    1.2 Pa, temperature 0.01 K, at 14 degC so the second order is active) in 2 ms frames, at
+    every phase of the feed against the driver's 10 ms D2 / D1 ticks: every delivered
+    pressure is the newest fed one to the 24-bit code resolution (0.02 Pa), and the delivered
+    spread is the fed one. (When the chip encoded each D1 with its own sample's temperature,
+    the phases where the driver's D2 and D1 came from different samples gave 3.09 Pa for a
+    fed 1.16 Pa: the temperature noise reached the pressure at about 200 Pa/K.)"""
+    board = Board()
+    baro = Barometer(Ms5611Backend(board.spi.device(1)))
+    assert baro.probe()
+    baro.start()
+    rng = np.random.default_rng(11)
+    n = 500
+    pressures = 100610.0 + 1.2 * rng.standard_normal(n + 1)
+    temperatures = 14.3 + 0.01 * rng.standard_normal(n + 1)
+    fed = [BaroSample(0, float(pressures[0]), float(temperatures[0]))]
+    board.ms5611.feed(fed[0])  # type: ignore[union-attr]
+    got: list[BaroSample] = []
+    for k in range(1, 10 * n):  # 2 ms frames, a baro sample every 10th, at the given phase
+        t = 2000 * k
+        sample = None
+        if k % 10 == phase:
+            sample = BaroSample(t, float(pressures[len(fed)]), float(temperatures[len(fed)]))
+            fed.append(sample)
+        board.step(SensorFrame(k, t, (), sample))
+        got.extend(baro.read())
+    assert baro.health().error_count == 0
+    assert len(got) >= n - 2
+    fed_p = np.array([s.pressure_pa for s in fed])
+    fed_t = [s.t_us for s in fed]
+    for g in got:
+        # the sample latched by the D1 conversion: the newest fed by the read
+        latest = fed_p[np.searchsorted(fed_t, g.t_us, side="right") - 1]
+        assert abs(g.pressure_pa - latest) < 0.02, (g, latest)
+    got_p = np.array([s.pressure_pa for s in got])
+    assert np.std(got_p) == pytest.approx(np.std(fed_p), rel=0.03)

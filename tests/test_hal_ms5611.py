@@ -19,6 +19,13 @@ def _prom(chip: ms.Ms5611) -> list[int]:
     return [int.from_bytes(_cmd(chip, 0xA0 + 2 * k, 2), "big") for k in range(8)]
 
 
+def _convert(chip: ms.Ms5611, clock: SimClock, cmd: int) -> int:
+    """One OSR 4096 conversion, waited for and read."""
+    _cmd(chip, cmd)
+    clock.advance_to(clock.now_us() + ms.CONVERSION_TIME_US[4096])
+    return int.from_bytes(_cmd(chip, ms.CMD_ADC_READ, 3), "big")
+
+
 def test_prom_needs_reset_and_carries_a_valid_crc() -> None:
     chip = ms.Ms5611(SimClock())
     assert _prom(chip) == [0] * 8
@@ -75,12 +82,9 @@ def test_round_trip_over_the_operating_grid() -> None:
             p_in = float(pressure + rng.uniform(-50, 50))
             t_in = float(temperature + rng.uniform(-0.2, 0.2))
             chip.feed(BaroSample(clock.now_us(), p_in, t_in))
-            codes = []
-            for cmd in (ms.CMD_CONVERT_D1 + 8, ms.CMD_CONVERT_D2 + 8):
-                _cmd(chip, cmd)
-                clock.advance_to(clock.now_us() + 9040)
-                codes.append(int.from_bytes(_cmd(chip, ms.CMD_ADC_READ, 3), "big"))
-            p_out, t_out = compensate(codes[0], codes[1], prom)
+            d2, d1 = (_convert(chip, clock, cmd) for cmd in (ms.CMD_CONVERT_D2 + 8,
+                                                              ms.CMD_CONVERT_D1 + 8))
+            p_out, t_out = compensate(d1, d2, prom)
             worst_p = max(worst_p, abs(p_out - p_in))
             worst_t = max(worst_t, abs(t_out - t_in))
     assert worst_p < 0.05  # [Pa]
@@ -93,3 +97,35 @@ def test_bad_input() -> None:
         chip.feed(BaroSample(0, float("nan"), 20.0))
     with pytest.raises(ValueError, match="c3"):
         ms.Ms5611Calibration(c3=70000).prom()
+
+
+def test_d1_is_encoded_with_the_temperature_of_the_last_d2() -> None:
+    """A driver compensates D1 with the previous D2, taken from an earlier fed sample: it
+    must get the D1 sample's pressure to the code resolution (0.02 Pa), however the fed
+    temperature moved in between. (Encoded with its own sample's temperature, the pair was
+    off by about 200 Pa/K of temperature change.) Before any D2 since RESET, D1 uses the
+    fed temperature."""
+    clock = SimClock()
+    chip = ms.Ms5611(clock)
+    _cmd(chip, ms.CMD_RESET)
+    prom = _prom(chip)
+    chip.feed(BaroSample(0, 100610.0, 14.3))
+    d1 = _convert(chip, clock, ms.CMD_CONVERT_D1 + 8)
+    assert d1 == ms.invert_compensation(100610.0, 14.3, prom)[0]
+    d2 = _convert(chip, clock, ms.CMD_CONVERT_D2 + 8)
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for step in range(200):
+        p_in = float(100610.0 + rng.normal(0.0, 1.2))
+        t_in = float(14.3 + rng.normal(0.0, 0.01) + (5.0 if step % 50 == 49 else 0.0))
+        chip.feed(BaroSample(clock.now_us(), p_in, t_in))
+        d1 = _convert(chip, clock, ms.CMD_CONVERT_D1 + 8)
+        worst = max(worst, abs(compensate(d1, d2, prom)[0] - p_in))
+        if step % 2:  # the next D2 from the same sample, as an alternating driver reads it
+            d2 = _convert(chip, clock, ms.CMD_CONVERT_D2 + 8)
+            assert compensate(d1, d2, prom)[1] == pytest.approx(t_in, abs=1e-4)
+    assert worst < 0.02  # [Pa]
+    chip.feed(BaroSample(clock.now_us(), 100610.0, 30.0))
+    _cmd(chip, ms.CMD_RESET)  # forgets the last D2
+    assert _convert(chip, clock, ms.CMD_CONVERT_D1 + 8) == ms.invert_compensation(
+        100610.0, 30.0, prom)[0]

@@ -22,6 +22,15 @@ inverts the datasheet's first- and second-order compensation, so a driver runnin
 datasheet algorithm (in floating point) gets back the fed pressure and temperature, to the
 resolution of the 24-bit codes (about 0.02 Pa and 4e-5 degC, far below the part's noise; the
 OSR sets the conversion time only, its noise is the physics' sensor model's business).
+
+D1 is encoded with the temperature the last D2 conversion reported (the current fed
+temperature only while there has been no D2 since RESET), because a driver compensates each
+D1 with the latest D2 it read, which comes from an earlier fed sample. Encoding D1 with its own
+sample's temperature would make the driver's pressure depend on the temperature difference
+between two samples, about 200 Pa/K at the example calibration: the fed temperature's
+0.01 K reading noise then nearly tripled the 1.2 Pa pressure noise. A real die warms by far less
+than 1 mK between the two conversions, so the model treats the fed temperature's change
+between them as reading noise of D2, which the driver's pressure must not inherit.
 """
 
 from __future__ import annotations
@@ -133,6 +142,7 @@ class Ms5611:
         self._loaded = False
         self._pressure_pa: float | None = None
         self._temperature_c = 20.0
+        self._d2_temperature_c: float | None = None  # what the last D2 reported [degC]
         self._conv_kind = 0  # 0 none, 1 D1, 2 D2
         self._conv_done_us = 0
         self._adc: int | None = None
@@ -149,9 +159,15 @@ class Ms5611:
         if self._conv_kind and now_us >= self._conv_done_us:
             if self._pressure_pa is None:
                 self._adc = 0  # no sample fed yet: the model has nothing to measure
-            else:
-                d1, d2 = invert_compensation(self._pressure_pa, self._temperature_c, self._prom)
-                self._adc = d1 if self._conv_kind == 1 else d2
+            elif self._conv_kind == 2:
+                self._d2_temperature_c = self._temperature_c
+                self._adc = invert_compensation(self._pressure_pa, self._temperature_c,
+                                                self._prom)[1]
+            else:  # D1, consistent with the D2 the driver will compensate it with
+                temperature = self._d2_temperature_c
+                if temperature is None:
+                    temperature = self._temperature_c
+                self._adc = invert_compensation(self._pressure_pa, temperature, self._prom)[0]
             self._conv_kind = 0
 
     def spi_transfer(self, send: bytes, recv_len: int) -> bytes:
@@ -165,6 +181,7 @@ class Ms5611:
             self._loaded = True
             self._conv_kind = 0
             self._adc = None
+            self._d2_temperature_c = None
             return bytes(recv_len)
         if cmd & 0xF1 == CMD_PROM_READ:
             word = self._prom[(cmd >> 1) & 7] if self._loaded else 0
