@@ -189,7 +189,11 @@ def test_altitude_filter_tracks_climb_with_accel_bias():
     assert max(errs) < 0.5
     assert max(rate_errs) < 0.15
     f.rezero()
-    assert f.estimate().altitude == pytest.approx(est.altitude - est.baro_altitude, abs=1e-9)
+    # The filtered altitude becomes zero; the baro altitude keeps its offset from it.
+    after = f.estimate()
+    assert after.altitude == 0.0
+    assert after.baro_altitude == pytest.approx(est.baro_altitude - est.altitude, abs=1e-3)
+    assert after.climb_rate == est.climb_rate and after.accel_bias == est.accel_bias
 
 
 def test_altitude_invalid_without_baro():

@@ -99,13 +99,16 @@ class AltitudeFilter:
         self._t_accel_us: int | None = None
 
     def rezero(self) -> None:
-        """Make the latest pressure the reference (at arming): altitude 0 here, the climb rate
-        and accelerometer bias kept."""
+        """Make the filtered altitude the new zero (at arming): the reference becomes the
+        pressure at the current altitude estimate (not one noisy sample), the climb rate and
+        accelerometer bias are kept."""
         if self.reference_pa is None:
             raise ValueError("cannot rezero the altitude before the first baro sample")
-        self._h -= self._h_baro
-        self._h_baro = 0.0
-        self.reference_pa = self._pressure
+        t0 = self.gains.ground_temp_k
+        ratio = 1.0 - self._h * ISA_LAPSE / t0
+        self.reference_pa *= ratio ** (1.0 / ISA_EXPONENT)
+        self._h_baro = baro_altitude(self._pressure, self.reference_pa, t0)
+        self._h = 0.0
 
     def update_baro(self, sample: BaroSample) -> None:
         """A barometer sample [Pa]."""
