@@ -122,6 +122,7 @@ class MahonyFilter:
         self._bias: Vec3 = (0.0, 0.0, 0.0)
         self._rates: Vec3 = (0.0, 0.0, 0.0)
         self._accel_ned: Vec3 = (0.0, 0.0, 0.0)
+        self._reference_accel: Vec3 = (0.0, 0.0, 0.0)
         self._t_us = 0
         self._t_align_us = 0
         self._mag: Vec3 | None = None
@@ -149,6 +150,15 @@ class MahonyFilter:
         if self.aligned and not self.heading_aligned and self.gains.compass_use:
             self._align_heading()
 
+    def set_reference_accel(self, accel_ned: Vec3) -> None:
+        """The vehicle's own acceleration [m/s^2, NED] from an independent source (GPS
+        velocity): the accelerometer correction then compares the measured specific force
+        with g - a instead of g, so a sustained acceleration does not pull the tilt estimate
+        towards level (as ArduPilot's DCM uses GPS velocity). Zero when there is no source."""
+        if not all(math.isfinite(c) for c in accel_ned):
+            raise ValueError(f"reference acceleration must be finite, got {accel_ned!r}")
+        self._reference_accel = (float(accel_ned[0]), float(accel_ned[1]), float(accel_ned[2]))
+
     def update_imu(self, sample: ImuSample) -> None:
         """One IMU sample: gyro [rad/s, FRD], specific force [m/s^2, FRD]."""
         gx, gy, gz = sample.gyro
@@ -169,16 +179,24 @@ class MahonyFilter:
         kp_yaw = g.kp_align if aligning else g.ahrs_yaw_p
 
         w, x, y, z = self._q
-        # estimated down in body axes: the third row of R (body -> NED)
-        dx = 2.0 * (x * z - w * y)
-        dy = 2.0 * (y * z + w * x)
-        dz = 1.0 - 2.0 * (x * x + y * y)
+        # The expected direction of -f in body axes: R^T (g e_down - a_ref) normalised; with no
+        # reference acceleration, the third row of R (body -> NED), "down".
+        an, ae, ad = self._reference_accel
+        rn, re, rd = -an, -ae, g.gravity - ad
+        rnorm = math.sqrt(rn * rn + re * re + rd * rd)
+        rn, re, rd = rn / rnorm, re / rnorm, rd / rnorm
+        dx = (1.0 - 2.0 * (y * y + z * z)) * rn + 2.0 * (x * y + w * z) * re + 2.0 * (
+            x * z - w * y) * rd
+        dy = 2.0 * (x * y - w * z) * rn + (1.0 - 2.0 * (x * x + z * z)) * re + 2.0 * (
+            y * z + w * x) * rd
+        dz = 2.0 * (x * z + w * y) * rn + 2.0 * (y * z - w * x) * re + (
+            1.0 - 2.0 * (x * x + y * y)) * rd
 
         ex = ey = ez = 0.0
         f_norm = math.sqrt(fx * fx + fy * fy + fz * fz)
         weight = 0.0
         if f_norm > 0.0:
-            weight = 1.0 - abs(f_norm - g.gravity) / (g.accel_gate * g.gravity)
+            weight = 1.0 - abs(f_norm - rnorm) / (g.accel_gate * g.gravity)
         if weight > 0.0:
             weight = min(1.0, weight)
             vx, vy, vz = -fx / f_norm, -fy / f_norm, -fz / f_norm  # measured down
@@ -193,7 +211,10 @@ class MahonyFilter:
         yaw_err = 0.0
         if self._mag_fresh():
             yaw_err = self._heading_error(self._q, self._mag)  # type: ignore[arg-type]
-            mx_, my_, mz_ = yaw_err * dx, yaw_err * dy, yaw_err * dz
+            # heading correction about the estimated down axis (third row of R)
+            mx_ = yaw_err * 2.0 * (x * z - w * y)
+            my_ = yaw_err * 2.0 * (y * z + w * x)
+            mz_ = yaw_err * (1.0 - 2.0 * (x * x + y * y))
 
         a = dt / (g.error_tc_s + dt)
         self._tilt_err = tilt if math.isinf(self._tilt_err) else self._tilt_err + a * (
