@@ -242,19 +242,29 @@ class World:
         if self.battery is not None:
             self.power = self.battery.step(speeds, self.density, dt)
         self.rotor_speeds = speeds
-        # What an accelerometer measures: the non-gravitational forces per unit mass, BF.
-        fz_support = self.normal_force_n
-        if fz_support:
-            phi, th, _ = self.model.euler(self.state)
-            sup = (-math.sin(th) * fz_support, math.sin(phi) * math.cos(th) * fz_support,
-                   math.cos(phi) * math.cos(th) * fz_support)
-        else:
-            sup = ZERO3
-        inv_m = 1.0 / quad.m
-        self._specific_force_b = ((force[0] + sup[0]) * inv_m, (force[1] + sup[1]) * inv_m,
-                                  (force[2] + thrust + sup[2]) * inv_m)
+        if c.sensors:
+            self._specific_force_b = self._specific_force(speeds, force, torque, thrust_scale)
         self.step_count += 1
         self.time_s += dt
+
+    def _specific_force(self, speeds, force: Vec3, torque: Vec3, thrust_scale: float) -> Vec3:
+        """What an accelerometer measures [m/s^2, BF]: the body's inertial acceleration minus
+        gravity, a_b - g_b with a_b = dv/dt + Omega x v, from the model's own right-hand side.
+        For the rigid-body variant this is (thrust + forces)/m; for the printed model it also
+        carries the terms of eqs (43)-(44) that its kinematics turn into motion (E3), so the
+        IMU agrees with the trajectory the GPS sees. The ground's support force is added."""
+        state = self.state
+        d = self.model.derivative(state, speeds, force, torque, thrust_scale)
+        _, _, (phi, th, _), (wx, wy, wz) = self.model.pose(state)
+        vx, vy, vz = state[3], state[4], state[5]
+        sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
+        g = self.config.quad.g
+        n = self.normal_force_n / self.config.quad.m
+        return (
+            d[3] + wy * vz - wz * vy - g * st - n * st,
+            d[4] + wz * vx - wx * vz + g * sf * ct + n * sf * ct,
+            d[5] + wx * vy - wy * vx + g * cf * ct + n * cf * ct,
+        )
 
     def _aerodynamics(self, state, t: float) -> tuple[Vec3, Vec3]:
         """Drag force and torque in BF from the air-relative velocity (wind included)."""
