@@ -68,7 +68,7 @@ def test_names_fit_mavlink_and_index_is_sorted() -> None:
     assert s.count == len(PARAM_DEFS)
     for i, name in enumerate(s.names):
         assert s.index_of(name) == i and s.name_at(i) == name
-    with pytest.raises(ParamError, match="index 129"):
+    with pytest.raises(ParamError, match=f"index {s.count} outside"):
         s.name_at(s.count)
     with pytest.raises(ParamError, match="index -1"):
         s.name_at(-1)

@@ -163,6 +163,16 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _f("FRAME_DRAG_K", 0.001, 1e-7, 1, "N m s^2", "ours: rotor drag-torque coefficient (paper d)"),
     _f("FRAME_WMAX", 35.0, 1, 10000, "rad/s", "ours: rotor speed at full command"),
     _f("FRAME_MOT_TC", 0.04, 0, 1, "s", "ours: motor first-order lag time constant"),
+    # --- attitude estimator and compass -------------------------------------------------
+    _f("AHRS_RP_P", 0.3, 0.05, 1, "1/s", "Attitude estimator roll/pitch correction gain"),
+    _f("AHRS_YAW_P", 0.3, 0.05, 1, "1/s", "Attitude estimator heading correction gain"),
+    _f("COMPASS_DEC", 0.113446, -3.142, 3.142, "rad",
+       "Magnetic declination (default: the SITL world's field at Poznan, +6.5 deg)"),
+    _i("COMPASS_USE", 1, 0, 1, "", "Use the compass for heading"),
+    _f("COMPASS_OFS_X", -15.0, -400, 400, "mGauss",
+       "Compass offset X, added to the reading (calibrated for the SITL world's board)"),
+    _f("COMPASS_OFS_Y", 10.0, -400, 400, "mGauss", "Compass offset Y, added to the reading"),
+    _f("COMPASS_OFS_Z", -20.0, -400, 400, "mGauss", "Compass offset Z, added to the reading"),
     # --- telemetry, sensors, scheduler -------------------------------------------------
     *_stream_rates(),
     _i("INS_GYRO_FILTER", 20, 0, 256, "Hz", "Gyro low-pass cutoff, 0 = off"),
