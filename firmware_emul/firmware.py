@@ -1,0 +1,751 @@
+"""The emulated flight controller: board, drivers, estimators, mode logic, controllers, mixer,
+arming and failsafes, run by the board's scheduler in simulated time.
+
+The firmware knows the world only through its chips: each sensor frame from the physics is
+fed to the register-level chip models (``hal.board``), the drivers read them over their buses
+at their own rates, and the tasks below run at theirs:
+
+| task | rate | what |
+| --- | --- | --- |
+| drivers | their device rates | IMU FIFO (500 Hz), baro, compass, GPS, battery monitor |
+| fast_loop | SCHED_LOOP_RATE (500 Hz) | estimators, setpoint, attitude/altitude loops, mixer |
+| position | 50 Hz | horizontal position controller (lean angles) |
+| land_detector | 50 Hz | landed state and auto-disarm |
+| failsafes | 10 Hz | GCS, battery and sensor-link monitors |
+
+``Firmware`` implements ``vehicle_api.VehicleApi`` for the MAVLink layer and
+``handle(SensorFrame) -> ActuatorFrame`` for the physics link.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+from firmware_emul.control.airframe import Airframe
+from firmware_emul.control.altitude import AltitudeController, AltitudeGains
+from firmware_emul.control.attitude import AttitudeController, AttitudeGains, AttitudeTarget
+from firmware_emul.control.gains import from_ardupilot
+from firmware_emul.control.mixer import Mixer, MixerGains
+from firmware_emul.control.position import PositionController, PositionGains
+from firmware_emul.drivers.sensors import build_default_sensors
+from firmware_emul.estimation.altitude import AltitudeFilter
+from firmware_emul.estimation.attitude import AttitudeFilterGains, MahonyFilter
+from firmware_emul.estimation.position import PositionFilter, local_tangent_plane
+from firmware_emul.flight import AUTO_COMMANDS, Navigator, NavLimits, NavState, PilotInput
+from firmware_emul.hal.board import Board, BoardConfig
+from firmware_emul.vehicle.arming import Arming, ArmingConfig, PrearmInputs
+from firmware_emul.vehicle.failsafe import (
+    BatteryFailsafe,
+    BatteryFailsafeConfig,
+    FailsafeAction,
+    FailsafeEvent,
+    GcsFailsafe,
+    GcsFailsafeConfig,
+    SensorFailsafeConfig,
+    SensorLinkFailsafe,
+)
+from firmware_emul.vehicle.land_detector import LandDetector, LandDetectorConfig, landed_state
+from firmware_emul.vehicle.modes import Mode, ModeManager, mode_info, system_status
+from firmware_emul.vehicle.param_defs import default_store
+from firmware_emul.vehicle.params import ParamStore
+from firmware_emul.vehicle_api import (
+    ACCEPTED,
+    CommandOutcome,
+    MissionItem,
+    Result,
+    SensorHealth,
+    Telemetry,
+)
+from sitl.samples import ActuatorFrame, MagSample, SensorFrame
+
+MAV_SEVERITY_CRITICAL = 2
+MAV_SEVERITY_WARNING = 4
+MAV_SEVERITY_NOTICE = 5
+MAV_SEVERITY_INFO = 6
+
+#: A pilot input (RC override / MANUAL_CONTROL) older than this is dropped [us].
+PILOT_INPUT_TIMEOUT_US = 1_000_000
+
+EKF_FLAGS_ATTITUDE = 1 | 2 | 4  # attitude, horizontal and vertical velocity
+EKF_FLAGS_POSITION = 8 | 16 | 32 | 128 | 256  # pos horiz rel/abs, vert abs, const pos, pred
+
+
+def _paper_gain_overrides(values: Mapping[str, float]) -> dict[str, float]:
+    """PAP_* parameters (the paper structure's angle PIDs, no ArduPilot name) as fields."""
+    out: dict[str, float] = {}
+    for axis in ("RLL", "PIT", "YAW"):
+        for term in ("P", "I", "D", "IMAX", "FLTD"):
+            name = f"PAP_{axis}_{term}"
+            if name in values:
+                out[f"pap_{axis.lower()}_{term.lower()}"] = float(values[name])
+    return out
+
+
+class Firmware:
+    """The flight controller (see the module docstring).
+
+    Args:
+        params: the parameter store (default: every parameter at its default).
+        board: board build options (e.g. a chip left off, to see a failed probe).
+        sysid: MAVLink system id (overrides SYSID_THISMAV when given).
+    """
+
+    def __init__(self, params: ParamStore | None = None, board: BoardConfig | None = None,
+                 sysid: int | None = None) -> None:
+        self.params = params if params is not None else default_store()
+        if sysid is not None:
+            self.params.set("SYSID_THISMAV", sysid)
+        self.board_config = board or BoardConfig()
+        self.params.on_change("", self._param_changed)
+        self._boot()
+
+    # -- boot and parameters -----------------------------------------------------------------
+
+    @property
+    def sysid(self) -> int:
+        return int(self.params.get("SYSID_THISMAV"))
+
+    def _boot(self, start_us: int = 0) -> None:
+        """Power-on: build the board, probe the sensors, initialise every module."""
+        self.board = Board(self.board_config, start_us=start_us)
+        self.sensors = build_default_sensors(self.board)
+        self.probe_results = self.sensors.probe_all()
+        self.sensors.start()
+        self.ahrs = MahonyFilter(self._ahrs_gains())
+        self.altitude = AltitudeFilter()
+        self.position = PositionFilter()
+        self.modes = ModeManager()
+        self.arming = Arming()
+        self.land_detector = LandDetector()
+        self.gcs_failsafe = GcsFailsafe()
+        self.battery_failsafe = BatteryFailsafe()
+        self.sensor_failsafe = SensorLinkFailsafe()
+        self._apply_params()
+        self._texts: list[tuple[int, str]] = []
+        self.motors: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        self.limits = (False, False, False)
+        self.thrust_limited = False
+        self.thrust_demand = 0.0
+        self.last_sensor_us: int | None = None
+        self.truth = None
+        self.home: tuple[float, float, float] | None = None
+        self._last_fix = None
+        self._gps_accel = (0.0, 0.0, 0.0)
+        self.origin: tuple[float, float, float] | None = None
+        self.battery_voltage = 0.0
+        self.battery_current = 0.0
+        self.consumed_mah = 0.0
+        self._battery_t_us: int | None = None
+        self.pilot = PilotInput()
+        self._pilot_us = -PILOT_INPUT_TIMEOUT_US
+        self.rc_channels: tuple[int, ...] = (0,) * 8
+        self.landed = True
+        self.missions: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
+        for mt in (1, 2):
+            self.missions[mt] = []
+        s = self.board.scheduler
+        s.add_task("fast_loop", self.fast_period_us, self._fast_loop)
+        s.add_task("position", 20_000, self._position_loop)
+        s.add_task("land_detector", 20_000, self._land_detector)
+        s.add_task("failsafes", 100_000, self._failsafes)
+        for name, result in self.probe_results.items():
+            if not result.ok and name != "GPS":  # the GPS is found by its data, later
+                self._text(MAV_SEVERITY_CRITICAL, f"{name}: probe failed: {result.reason}")
+
+    def _ahrs_gains(self) -> AttitudeFilterGains:
+        p = self.params
+        return AttitudeFilterGains(
+            ahrs_rp_p=p.as_float("AHRS_RP_P"), ahrs_yaw_p=p.as_float("AHRS_YAW_P"),
+            compass_dec=p.as_float("COMPASS_DEC"), compass_use=bool(p.get("COMPASS_USE")),
+        )
+
+    def _apply_params(self) -> None:
+        """Build every gains/config record from the parameter store (at boot and on change)."""
+        p = self.params
+        v = dict(p.values())
+        # ArduPilot's "0 = use the other one" conventions.
+        if not v["PILOT_SPEED_DN"]:
+            v["PILOT_SPEED_DN"] = v["PILOT_SPEED_UP"]
+        if not v["LAND_SPEED_HIGH"]:
+            v["LAND_SPEED_HIGH"] = v["WPNAV_SPEED_DN"]
+        self.airframe = Airframe(
+            mass=p.as_float("FRAME_MASS"), arm_length=p.as_float("FRAME_ARM_LEN"),
+            ixx=p.as_float("FRAME_IXX"), iyy=p.as_float("FRAME_IYY"),
+            izz=p.as_float("FRAME_IZZ"), thrust_coeff=p.as_float("FRAME_THRUST_K"),
+            drag_coeff=p.as_float("FRAME_DRAG_K"), max_rotor_speed=p.as_float("FRAME_WMAX"),
+        )
+        structure = "paper" if int(p.get("ATC_STRUCT")) == 1 else "cascade"
+        self.attitude_ctl = AttitudeController(
+            from_ardupilot(AttitudeGains, v, structure=structure, **_paper_gain_overrides(v)),
+            self.airframe,
+        )
+        self.altitude_ctl = AltitudeController(from_ardupilot(AltitudeGains, v), self.airframe)
+        self.position_ctl = PositionController(from_ardupilot(PositionGains, v))
+        self.mixer = Mixer(self.airframe, from_ardupilot(MixerGains, v))
+        self.spin_arm = p.as_float("MOT_SPIN_ARM")
+        self.compass_offsets = tuple(p.as_float(f"COMPASS_OFS_{a}") * 1e-3 for a in "XYZ")
+        self.ahrs.gains = self._ahrs_gains()
+        self.fast_period_us = round(1e6 / p.as_float("SCHED_LOOP_RATE"))
+        self.arming.set_config(ArmingConfig.from_params(p))
+        self.land_detector.set_config(LandDetectorConfig.from_params(p))
+        self.gcs_failsafe.set_config(GcsFailsafeConfig.from_params(p))
+        self.battery_failsafe.set_config(BatteryFailsafeConfig.from_params(p))
+        self.sensor_failsafe.set_config(SensorFailsafeConfig.from_params(p))
+        limits = NavLimits(
+            angle_max=p.as_float("ANGLE_MAX") * math.pi / 18000.0,
+            wpnav_speed=p.as_float("WPNAV_SPEED") / 100.0,
+            speed_up=p.as_float("WPNAV_SPEED_UP") / 100.0,
+            speed_down=p.as_float("WPNAV_SPEED_DN") / 100.0,
+            wp_radius=p.as_float("WPNAV_RADIUS") / 100.0,
+            rtl_alt=p.as_float("RTL_ALT") / 100.0,
+            land_speed=p.as_float("LAND_SPEED") / 100.0,
+            land_speed_high=float(v["LAND_SPEED_HIGH"]) / 100.0,
+            land_alt_low=p.as_float("LAND_ALT_LOW") / 100.0,
+            pilot_yaw_rate=math.radians(p.as_float("ATC_RATE_Y_MAX") or 90.0),
+            hover_thrust=self.airframe.hover_thrust,
+            max_thrust=self.airframe.max_thrust,
+            takeoff_alt=p.as_float("PILOT_TKOFF_ALT") / 100.0,
+        )
+        nav = getattr(self, "nav", None)
+        if nav is None:
+            self.nav = Navigator(self.position_ctl, limits)
+        else:
+            nav.pos_ctl, nav.limits = self.position_ctl, limits
+        self.nav.fast_dt = self.fast_period_us * 1e-6
+
+    def _param_changed(self, name: str, value: object) -> None:
+        """A parameter changed: rebuild what depends on it at once (SCHED_LOOP_RATE takes
+        effect at the next boot, as on a real board)."""
+        self._apply_params()
+
+    # -- the physics link ---------------------------------------------------------------------
+
+    def handle(self, frame: SensorFrame) -> ActuatorFrame:
+        """One exchange: feed the chips, run every task due by the frame's time, answer with
+        the motor commands."""
+        self.last_sensor_us = frame.t_us
+        if frame.truth is not None:
+            self.truth = frame.truth
+        self.board.step(frame)
+        return ActuatorFrame(frame.frame, self.motors, self.arming.armed)
+
+    def idle(self, now_us: int) -> None:
+        """Advance the firmware's own clock with no sensor frame (the physics is silent):
+        the tasks run on stale data and the sensor-link failsafe can act."""
+        if now_us > self.board.clock.now_us():
+            self.board.scheduler.run_until(now_us)
+
+    @property
+    def now_us(self) -> int:
+        return self.board.clock.now_us()
+
+    # -- tasks --------------------------------------------------------------------------------
+
+    def _fast_loop(self) -> None:
+        s = self.sensors
+        mag = s.compass.read()
+        if mag:
+            m, (ox, oy, oz) = mag[-1], self.compass_offsets
+            f = m.field_gauss
+            self.ahrs.update_mag(MagSample(m.t_us, (f[0] + ox, f[1] + oy, f[2] + oz)))
+        for sample in s.imu.read():
+            self.ahrs.update_imu(sample)
+            est = self.ahrs.estimate()
+            self.altitude.update_accel(sample.t_us, -est.accel_ned[2])
+            if self.origin is not None:
+                self.position.update_accel(sample.t_us, est.accel_ned[0], est.accel_ned[1])
+        for sample in s.baro.read():
+            self.altitude.update_baro(sample)
+        for fix in s.gps.read():
+            self._gps_fix(fix)
+        for power in s.battery.read():
+            self._battery_sample(power)
+        att = self.ahrs.estimate()
+        nav = self.nav_state(att)
+        if not self.arming.armed:
+            self.motors = (0.0, 0.0, 0.0, 0.0)
+            self.attitude_ctl.reset()
+            self.altitude_ctl.reset()
+            return
+        if self.landed and self._throttle_zero(nav):
+            self.motors = (self.spin_arm,) * 4
+            self.attitude_ctl.reset()
+            self.altitude_ctl.reset()
+            self.thrust_demand = 0.0
+            self.nav.target_yaw = att.yaw
+            return
+        sp = self.nav.setpoint(self.modes.mode, nav, self._pilot_input())
+        dt = self.fast_period_us * 1e-6
+        accel_up = -att.accel_ned[2]
+        alt_est = self.altitude.estimate()
+        if sp.thrust is not None:
+            thrust = sp.thrust
+        elif sp.altitude is not None:
+            thrust = self.altitude_ctl.update(sp.altitude, alt_est.altitude, alt_est.climb_rate,
+                                              accel_up, att.roll, att.pitch, dt,
+                                              self.thrust_limited).thrust
+        else:
+            thrust = self.altitude_ctl.update_climb(sp.climb or 0.0, alt_est.climb_rate,
+                                                    accel_up, att.roll, att.pitch, dt,
+                                                    self.thrust_limited).thrust
+        torque = self.attitude_ctl.update(AttitudeTarget(sp.roll, sp.pitch, sp.yaw, sp.yaw_rate),
+                                          att, dt, self.limits)
+        out = self.mixer.mix(thrust, torque.tx, torque.ty, torque.tz)
+        self.limits = out.limit_rpy
+        self.thrust_limited = out.limit_thrust_up or out.limit_thrust_down
+        self.thrust_demand = thrust
+        self.motors = out.motors
+
+    def _position_loop(self) -> None:
+        if not self.arming.armed:
+            return
+        nav = self.nav_state(self.ahrs.estimate())
+        self.nav.update_position(self.modes.mode, nav, self._pilot_input(), 0.02)
+
+    def _land_detector(self) -> None:
+        now = self.now_us
+        att = self.ahrs.estimate()
+        climb = self.altitude.estimate().climb_rate
+        rate = math.sqrt(sum(r * r for r in att.rates))
+        hover = self.airframe.hover_thrust
+        status = self.land_detector.update(
+            now, self.arming.armed, self.thrust_demand / hover if hover else 0.0,
+            self.thrust_limited and self.thrust_demand < hover, climb, rate,
+            mode_info(self.modes.mode).is_landing or self.nav.landing,
+            self._throttle_zero(self.nav_state(att)),
+        )
+        was_landed = self.landed
+        self.landed = status.landed
+        if status.disarm and self.arming.armed:
+            self._disarm(f"Disarming: {status.disarm_reason}")
+        elif self.landed and not was_landed:
+            self._text(MAV_SEVERITY_INFO, "Landed")
+
+    def _failsafes(self) -> None:
+        now = self.now_us
+        armed, landed = self.arming.armed, self.landed
+        pos_ok = self.position_valid
+        mode = self.modes.mode
+        events = [
+            self.gcs_failsafe.check(now, mode, armed, landed, pos_ok),
+            self.battery_failsafe.check(now, self.battery_voltage, self.consumed_mah, armed,
+                                        landed, pos_ok) if self._battery_t_us else None,
+            self.sensor_failsafe.check(now, self.last_sensor_us, armed, landed),
+        ]
+        for event in events:
+            if event is not None:
+                self._failsafe_event(event)
+
+    def _failsafe_event(self, event: FailsafeEvent) -> None:
+        self._text(event.severity, event.message)
+        if event.action == FailsafeAction.DISARM:
+            self._disarm("Disarming: failsafe", force=True)
+        elif event.mode is not None:
+            self._change_mode(event.mode, f"{event.source}_FAILSAFE", ignore_checks=True)
+
+    # -- estimates ----------------------------------------------------------------------------
+
+    def _gps_fix(self, fix) -> None:
+        if fix.fix_type < 3:
+            return
+        if self.origin is None:
+            self.origin = (fix.lat_deg, fix.lon_deg, fix.alt_msl_m)
+            self.position.set_origin(fix.lat_deg, fix.lon_deg)
+            self.nav.origin_latlon = (fix.lat_deg, fix.lon_deg)
+            if self.home is None:
+                self._set_home_here(fix)
+            self._text(MAV_SEVERITY_INFO, "EKF3 IMU0 origin set")
+        self.position.update_gps(fix)
+        last = self._last_fix
+        if last is not None and fix.t_us > last.t_us:
+            # The vehicle's acceleration from GPS velocity, low-passed (0.5 s), for the
+            # attitude estimator's accelerometer correction.
+            dt = (fix.t_us - last.t_us) * 1e-6
+            k = dt / (0.5 + dt)
+            a = self._gps_accel
+            self._gps_accel = tuple(
+                a[i] + k * ((fix.vel_ned[i] - last.vel_ned[i]) / dt - a[i]) for i in range(3)
+            )
+            self.ahrs.set_reference_accel(self._gps_accel)
+        self._last_fix = fix
+
+    def _set_home_here(self, fix=None) -> None:
+        fix = fix or self.sensors.gps.latest()
+        if fix is None or fix.fix_type < 3:
+            return
+        alt_up = self.altitude.estimate().altitude if self.altitude.estimate().valid else 0.0
+        self.home = (fix.lat_deg, fix.lon_deg, fix.alt_msl_m - alt_up)
+        if self.origin is not None:
+            self.nav.home_ne = local_tangent_plane(fix.lat_deg, fix.lon_deg, self.origin[0],
+                                                   self.origin[1])
+
+    def _battery_sample(self, power) -> None:
+        if self._battery_t_us is not None:
+            dt_h = (power.t_us - self._battery_t_us) / 3.6e9
+            self.consumed_mah += power.current_a * dt_h * 1000.0
+        self._battery_t_us = power.t_us
+        self.battery_voltage = power.voltage_v
+        self.battery_current = power.current_a
+
+    @property
+    def position_valid(self) -> bool:
+        return self.origin is not None and self.position.estimate().valid
+
+    def nav_state(self, att=None) -> NavState:
+        """The estimates in the form the mode logic reads."""
+        att = att or self.ahrs.estimate()
+        pos = self.position.estimate()
+        alt = self.altitude.estimate()
+        valid = self.origin is not None and pos.valid
+        return NavState(self.now_us, att.roll, att.pitch, att.yaw,
+                        pos.north if valid else 0.0, pos.east if valid else 0.0,
+                        pos.v_north if valid else 0.0, pos.v_east if valid else 0.0,
+                        alt.altitude, alt.climb_rate, valid, self.landed)
+
+    # -- pilot input ---------------------------------------------------------------------------
+
+    def _pilot_input(self) -> PilotInput:
+        if self.now_us - self._pilot_us > PILOT_INPUT_TIMEOUT_US:
+            # No pilot: centred sticks; throttle mid in the climb-rate modes (hold altitude).
+            return PilotInput(throttle=0.5 if self.modes.mode != Mode.STABILIZE else 0.0)
+        return self.pilot
+
+    def _throttle_zero(self, nav: NavState) -> bool:
+        """Landed and nothing asks to climb: the motors idle at MOT_SPIN_ARM."""
+        mode = self.modes.mode
+        if mode in (Mode.STABILIZE, Mode.ALT_HOLD, Mode.LOITER):
+            pilot = self._pilot_input()
+            return self.now_us - self._pilot_us > PILOT_INPUT_TIMEOUT_US or pilot.throttle < 0.05
+        if mode in (Mode.GUIDED, Mode.GUIDED_NOGPS):
+            if self.nav.attitude_target is not None:
+                return self.nav.attitude_target[4] <= 0.0
+            return not self.nav.taking_off and (self.nav.target_alt or 0.0) <= nav.altitude + 0.2
+        if mode == Mode.AUTO:
+            item = self.nav.current_item
+            return item is None or self.nav.mission_done
+        return True
+
+    # -- VehicleApi: commands ------------------------------------------------------------------
+
+    def _text(self, severity: int, text: str) -> None:
+        self._texts.append((severity, text))
+
+    def statustexts(self) -> list[tuple[int, str]]:
+        texts, self._texts = self._texts, []
+        return texts
+
+    def prearm_inputs(self) -> PrearmInputs:
+        health = {s.name: s.health() for s in self.sensors.all()}
+        att = self.ahrs.estimate()
+        imu = self.sensors.imu.latest()
+        accel = math.sqrt(sum(a * a for a in imu.accel)) if imu else 0.0
+        fix = self.sensors.gps.latest()
+        return PrearmInputs(
+            gyro_healthy=health["IMU"].healthy, accel_healthy=health["IMU"].healthy,
+            baro_healthy=health["Baro"].healthy, compass_healthy=health["Compass"].healthy,
+            gps_healthy=health["GPS"].healthy, gps_fix_type=fix.fix_type if fix else 0,
+            ahrs_converged=att.converged, position_valid=self.position_valid,
+            roll=att.roll, pitch=att.pitch, gyro_p=att.rates[0], gyro_q=att.rates[1],
+            gyro_r=att.rates[2], accel_magnitude=accel, battery_voltage=self.battery_voltage,
+        )
+
+    def arm(self, force: bool = False) -> CommandOutcome:
+        if self.arming.armed:
+            return ACCEPTED
+        ok, reasons = self.arming.arm(self.prearm_inputs(), self.modes.mode, self.now_us, force)
+        if not ok:
+            for reason in reasons:
+                self._text(MAV_SEVERITY_CRITICAL, reason)
+            return CommandOutcome(Result.FAILED, reasons[0])
+        self.altitude.rezero()
+        self._set_home_here()
+        self.landed = True
+        self.nav.enter(self.modes.mode, self.nav_state())
+        self._text(MAV_SEVERITY_INFO, "Arming motors")
+        return ACCEPTED
+
+    def _disarm(self, text: str, force: bool = False) -> CommandOutcome:
+        ok, reason = self.arming.disarm(not self.landed, force)
+        if not ok:
+            self._text(MAV_SEVERITY_CRITICAL, reason)
+            return CommandOutcome(Result.FAILED, reason)
+        self.motors = (0.0, 0.0, 0.0, 0.0)
+        self.landed = True
+        self._text(MAV_SEVERITY_INFO, text)
+        return ACCEPTED
+
+    def disarm(self, force: bool = False) -> CommandOutcome:
+        if not self.arming.armed:
+            return ACCEPTED
+        return self._disarm("Disarming motors", force)
+
+    def _change_mode(self, mode: int, reason: str, ignore_checks: bool = False) -> CommandOutcome:
+        previous = self.modes.mode
+        ok, refusal = self.modes.request(mode, reason, self.position_valid, self.now_us,
+                                         ignore_checks)
+        if not ok:
+            self._text(MAV_SEVERITY_WARNING, refusal)
+            return CommandOutcome(Result.FAILED, refusal)
+        if self.modes.mode != previous or mode == Mode.AUTO:
+            self.nav.enter(self.modes.mode, self.nav_state())
+            if self.modes.mode == Mode.AUTO:
+                self.nav.mission = list(self.missions[0])
+                self.nav.start_mission(self.nav.mission_index or 0, self.nav_state())
+        return ACCEPTED
+
+    def set_mode(self, custom_mode: int) -> CommandOutcome:
+        return self._change_mode(custom_mode, "GCS_COMMAND")
+
+    def takeoff(self, altitude_m: float) -> CommandOutcome:
+        if not math.isfinite(altitude_m) or altitude_m <= 0.0 or altitude_m > 1000.0:
+            return CommandOutcome(Result.DENIED, f"Takeoff: bad altitude {altitude_m!r}")
+        if self.modes.mode not in (Mode.GUIDED, Mode.GUIDED_NOGPS):
+            return CommandOutcome(Result.FAILED, "Takeoff: mode must be GUIDED")
+        if not self.arming.armed:
+            return CommandOutcome(Result.FAILED, "Takeoff: not armed")
+        if not self.landed:
+            return CommandOutcome(Result.FAILED, "Takeoff: already flying")
+        self.nav.takeoff(altitude_m, self.nav_state())
+        return ACCEPTED
+
+    def land(self) -> CommandOutcome:
+        return self._change_mode(Mode.LAND, "GCS_COMMAND")
+
+    def return_to_launch(self) -> CommandOutcome:
+        return self._change_mode(Mode.RTL, "GCS_COMMAND")
+
+    def _guided_only(self, what: str) -> CommandOutcome | None:
+        if self.modes.mode != Mode.GUIDED:
+            return CommandOutcome(Result.FAILED, f"{what}: mode must be GUIDED")
+        if not self.position_valid:
+            return CommandOutcome(Result.FAILED, f"{what}: no position estimate")
+        return None
+
+    def reposition(self, lat_deg: float, lon_deg: float, relative_alt_m: float) -> CommandOutcome:
+        for v in (lat_deg, lon_deg, relative_alt_m):
+            if not math.isfinite(v):
+                return CommandOutcome(Result.DENIED, "Reposition: non-finite target")
+        if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
+            return CommandOutcome(Result.DENIED, "Reposition: latitude/longitude out of range")
+        refusal = self._guided_only("Reposition")
+        if refusal:
+            return refusal
+        north, east = local_tangent_plane(lat_deg, lon_deg, self.origin[0], self.origin[1])
+        self.nav.go_to(north, east, relative_alt_m, None)
+        return ACCEPTED
+
+    def set_position_target_ned(self, north_m: float, east_m: float, down_m: float,
+                                yaw_rad: float | None = None) -> CommandOutcome:
+        values = (north_m, east_m, down_m) + ((yaw_rad,) if yaw_rad is not None else ())
+        if not all(math.isfinite(v) for v in values):
+            return CommandOutcome(Result.DENIED, "Position target: non-finite value")
+        refusal = self._guided_only("Position target")
+        if refusal:
+            return refusal
+        # Altitude targets are relative to home; the local frame's origin is the EKF origin.
+        self.nav.go_to(north_m, east_m, -down_m, yaw_rad)
+        return ACCEPTED
+
+    def change_speed(self, speed_mps: float) -> CommandOutcome:
+        if not math.isfinite(speed_mps) or speed_mps <= 0.0 or speed_mps > 50.0:
+            return CommandOutcome(Result.DENIED, f"Change speed: bad speed {speed_mps!r}")
+        self.nav.set_speed(speed_mps)
+        return ACCEPTED
+
+    def set_attitude_target(self, quaternion, body_rates, thrust: float) -> CommandOutcome:
+        if self.modes.mode not in (Mode.GUIDED, Mode.GUIDED_NOGPS):
+            return CommandOutcome(Result.FAILED, "Attitude target: mode must be GUIDED")
+        if not math.isfinite(thrust) or not 0.0 <= thrust <= 1.0:
+            return CommandOutcome(Result.DENIED, f"Attitude target: bad thrust {thrust!r}")
+        yaw_rate = None
+        if quaternion is not None:
+            w, x, y, z = quaternion
+            norm = math.sqrt(w * w + x * x + y * y + z * z)
+            if not math.isfinite(norm) or abs(norm - 1.0) > 1e-3:
+                return CommandOutcome(Result.DENIED, "Attitude target: quaternion not unit")
+            roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+            pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+            yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        else:
+            att = self.ahrs.estimate()
+            roll, pitch, yaw = att.roll, att.pitch, att.yaw
+        if body_rates is not None:
+            if not all(math.isfinite(r) for r in body_rates):
+                return CommandOutcome(Result.DENIED, "Attitude target: non-finite rates")
+            if quaternion is None:
+                yaw_rate = body_rates[2]
+        lim = self.nav.limits
+        # ArduPilot reads thrust as a climb rate: 0.5 holds altitude.
+        climb = (thrust - 0.5) * 2.0 * (lim.speed_up if thrust >= 0.5 else lim.speed_down)
+        angle_max = lim.angle_max
+        roll = max(-angle_max, min(angle_max, roll))
+        pitch = max(-angle_max, min(angle_max, pitch))
+        self.nav.set_attitude(roll, pitch, yaw, yaw_rate, climb, self.now_us)
+        return ACCEPTED
+
+    def manual_control(self, x: float, y: float, z: float, r: float) -> None:
+        if not all(math.isfinite(v) for v in (x, y, z, r)):
+            return
+        clamp = lambda v, lo, hi: max(lo, min(hi, v))  # noqa: E731
+        self.pilot = PilotInput(clamp(y, -1.0, 1.0), clamp(x, -1.0, 1.0), clamp(r, -1.0, 1.0),
+                                clamp(z, 0.0, 1.0))
+        self._pilot_us = self.now_us
+
+    def rc_override(self, channels: tuple[int, ...]) -> None:
+        chans = list(self.rc_channels)
+        for i, pwm in enumerate(channels[:8]):
+            if pwm in (0, 65535) or not 800 <= pwm <= 2200:
+                continue
+            chans[i] = int(pwm)
+        self.rc_channels = tuple(chans)
+        norm = [(c - 1500) / 500.0 if c else 0.0 for c in chans[:4]]
+        throttle = (chans[2] - 1000) / 1000.0 if chans[2] else 0.0
+        self.manual_control(-norm[1], norm[0], throttle, norm[3])
+
+    def set_home(self, lat_deg, lon_deg, alt_msl_m) -> CommandOutcome:
+        if lat_deg is None:
+            self._set_home_here()
+            return ACCEPTED if self.home else CommandOutcome(Result.FAILED, "No GPS fix")
+        for v in (lat_deg, lon_deg, alt_msl_m):
+            if v is None or not math.isfinite(v):
+                return CommandOutcome(Result.DENIED, "Set home: non-finite value")
+        if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
+            return CommandOutcome(Result.DENIED, "Set home: latitude/longitude out of range")
+        self.home = (lat_deg, lon_deg, alt_msl_m)
+        if self.origin is not None:
+            self.nav.home_ne = local_tangent_plane(lat_deg, lon_deg, self.origin[0],
+                                                   self.origin[1])
+        return ACCEPTED
+
+    def mission_start(self, first: int = 0) -> CommandOutcome:
+        if not self.missions[0]:
+            return CommandOutcome(Result.FAILED, "Mission: no mission loaded")
+        if first < 0 or first >= len(self.missions[0]):
+            return CommandOutcome(Result.DENIED, f"Mission: no item {first}")
+        self.nav.mission_index = first
+        return self._change_mode(Mode.AUTO, "MISSION_START")
+
+    def set_mission(self, mission_type: int, items: list[MissionItem]) -> CommandOutcome:
+        if mission_type not in self.missions:
+            return CommandOutcome(Result.DENIED, f"Mission type {mission_type} unknown")
+        if mission_type == 0:
+            for item in items:
+                if item.seq > 0 and item.command not in AUTO_COMMANDS:
+                    self._text(MAV_SEVERITY_WARNING,
+                               f"Mission: command {item.command} at #{item.seq} not supported")
+        self.missions[mission_type] = list(items)
+        if mission_type == 0:
+            self.nav.mission = list(items)
+            self.nav.mission_index = 0
+        return ACCEPTED
+
+    def mission(self, mission_type: int) -> list[MissionItem]:
+        return list(self.missions.get(mission_type, []))
+
+    def set_mission_current(self, seq: int) -> CommandOutcome:
+        if not 0 <= seq < len(self.missions[0]):
+            return CommandOutcome(Result.DENIED, f"Mission: no item {seq}")
+        if self.modes.mode == Mode.AUTO:
+            self.nav.start_mission(seq, self.nav_state())
+        else:
+            self.nav.mission_index = seq
+        return ACCEPTED
+
+    def gcs_heartbeat(self, sysid: int, t_us: int) -> None:
+        self.gcs_failsafe.heartbeat(sysid, max(0, min(t_us, self.now_us)))
+
+    def reboot(self) -> CommandOutcome:
+        if self.arming.armed:
+            return CommandOutcome(Result.DENIED, "Reboot: disarm first")
+        missions = self.missions
+        self._boot(start_us=self.now_us)
+        self.missions = missions
+        self._text(MAV_SEVERITY_INFO, "Rebooted")
+        return ACCEPTED
+
+    # -- VehicleApi: telemetry -----------------------------------------------------------------
+
+    def health(self) -> SensorHealth:
+        h = {s.name: s.health() for s in self.sensors.all()}
+
+        def trio(name: str) -> tuple[bool, bool, bool]:
+            probe = h[name].probe
+            present = probe is not None and probe.ok or name == "GPS"
+            return (present, present, h[name].healthy)
+
+        imu = trio("IMU")
+        converged = self.ahrs.estimate().converged
+        prearm = not self.arming.failures(self.prearm_inputs(), self.modes.mode)
+        return SensorHealth(
+            gyro=imu, accel=imu, mag=trio("Compass"), baro=trio("Baro"), gps=trio("GPS"),
+            battery=trio("Battery"), ahrs=(True, True, converged),
+            motors=(True, self.arming.armed, True), prearm_ok=prearm,
+        )
+
+    def telemetry(self) -> Telemetry:
+        att = self.ahrs.estimate()
+        nav = self.nav_state(att)
+        alt = self.altitude.estimate()
+        fix = self.sensors.gps.latest()
+        origin = self.origin
+        home = self.home
+        lat = lon = 0.0
+        alt_msl = (home[2] if home else 0.0) + alt.altitude
+        if origin is not None and nav.position_valid:
+            lat, lon = _offset_latlon(origin[0], origin[1], nav.north, nav.east)
+        target = self.nav.target_ne
+        wp_dist = math.hypot(target[0] - nav.north, target[1] - nav.east) if target else 0.0
+        bearing = (math.degrees(math.atan2(target[1] - nav.east, target[0] - nav.north)) % 360.0
+                   if target else 0.0)
+        capacity = self.params.as_float("BATT_CAPACITY")
+        remaining = (-1 if capacity <= 0 else
+                     max(0, min(100, round(100.0 * (1.0 - self.consumed_mah / capacity)))))
+        mode = self.modes.mode
+        failsafe = (self.gcs_failsafe.active or self.battery_failsafe.active
+                    or self.sensor_failsafe.active)
+        landing = mode_info(mode).is_landing or self.nav.landing
+        flags = EKF_FLAGS_ATTITUDE if att.converged else 0
+        if nav.position_valid:
+            flags |= EKF_FLAGS_POSITION
+        pos = self.position.estimate()
+        groundspeed = math.hypot(nav.v_north, nav.v_east)
+        return Telemetry(
+            t_us=self.now_us, armed=self.arming.armed, custom_mode=int(mode),
+            system_status=system_status(True, self.landed, failsafe),
+            landed_state=landed_state(self.landed, landing and self.arming.armed,
+                                      self.nav.taking_off),
+            roll=att.roll, pitch=att.pitch, yaw=att.yaw, rollspeed=att.rates[0],
+            pitchspeed=att.rates[1], yawspeed=att.rates[2], quaternion=att.q,
+            attitude_valid=att.converged,
+            lat_deg=lat, lon_deg=lon, alt_msl_m=alt_msl, relative_alt_m=alt.altitude,
+            position_ned=(nav.north, nav.east, -alt.altitude),
+            velocity_ned=(nav.v_north, nav.v_east, -alt.climb_rate),
+            position_valid=nav.position_valid, heading_deg=math.degrees(att.yaw) % 360.0,
+            groundspeed=groundspeed, climb_rate=alt.climb_rate,
+            throttle_pct=round(100.0 * sum(self.motors) / 4.0),
+            battery_voltage_v=self.battery_voltage, battery_current_a=self.battery_current,
+            battery_consumed_mah=self.consumed_mah, battery_remaining_pct=remaining,
+            health=self.health(), motors=self.motors, home=home, origin=origin,
+            imu=self.sensors.imu.latest(), mag=self.sensors.compass.latest(),
+            baro=self.sensors.baro.latest(), gps=fix,
+            mission_current=self.nav.mission_index,
+            wp_distance_m=wp_dist, nav_bearing_deg=bearing, target_bearing_deg=bearing,
+            alt_error_m=(self.nav.target_alt or alt.altitude) - alt.altitude,
+            rc_channels=self.rc_channels, ekf_flags=flags,
+            estimator_variances=(pos.vel_std, pos.pos_std, 0.1, 0.05, 0.0),
+            truth=self.truth,
+        )
+
+
+def _offset_latlon(lat0: float, lon0: float, north: float, east: float) -> tuple[float, float]:
+    """The point north/east [m] of (lat0, lon0) [deg] on the local tangent plane (inverse of
+    estimation.position.local_tangent_plane, by two Newton steps)."""
+    lat, lon = lat0, lon0
+    for _ in range(2):
+        n, e = local_tangent_plane(lat, lon, lat0, lon0)
+        k_lat = 1.0 / 111_132.954  # deg per metre, refined by the Newton step below
+        k_lon = k_lat / max(1e-6, math.cos(math.radians(lat0)))
+        lat += (north - n) * k_lat
+        lon += (east - e) * k_lon
+    return lat, lon

@@ -1,0 +1,391 @@
+"""What each flight mode asks of the controllers: the setpoint of one control tick.
+
+The mode logic reads the estimates and the pilot's or the GCS's inputs and returns a
+``Setpoint``: an attitude target (roll, pitch, yaw in NED) and a vertical demand (a collective
+thrust, a climb rate, or an altitude). Horizontal position and velocity targets become lean
+angles through the position controller here, at the position-loop rate; the firmware's fast
+loop turns the setpoint into torques, thrust and motor commands.
+
+Positions are local NED relative to the EKF origin (the first GPS fix), altitudes are up,
+relative to home (the barometer is zeroed at arming), all in SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from firmware_emul.control.position import PositionController
+from firmware_emul.estimation.position import local_tangent_plane
+from firmware_emul.vehicle.modes import Mode
+from firmware_emul.vehicle_api import MissionItem
+
+# MAV_CMD numbers the AUTO mode flies.
+NAV_WAYPOINT = 16
+NAV_LOITER_TIME = 19
+NAV_RETURN_TO_LAUNCH = 20
+NAV_LAND = 21
+NAV_TAKEOFF = 22
+DO_CHANGE_SPEED = 178
+AUTO_COMMANDS = (NAV_WAYPOINT, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF,
+                 DO_CHANGE_SPEED)
+
+#: How long a SET_ATTITUDE_TARGET stays in force [us] (ArduPilot's GUID_TIMEOUT, 3 s).
+ATTITUDE_TARGET_TIMEOUT_US = 3_000_000
+
+
+@dataclass(frozen=True, slots=True)
+class Setpoint:
+    """One tick's demand: attitude [rad, NED] with a yaw-rate feed-forward [rad/s], and one
+    vertical demand: ``thrust`` [N] (direct), else ``climb`` [m/s up], else ``altitude`` [m]."""
+
+    roll: float
+    pitch: float
+    yaw: float
+    yaw_rate: float = 0.0
+    thrust: float | None = None
+    climb: float | None = None
+    altitude: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class NavState:
+    """The estimates the mode logic reads (NED, SI)."""
+
+    t_us: int
+    roll: float
+    pitch: float
+    yaw: float
+    north: float
+    east: float
+    v_north: float
+    v_east: float
+    altitude: float
+    climb_rate: float
+    position_valid: bool
+    landed: bool
+
+
+@dataclass(frozen=True, slots=True)
+class PilotInput:
+    """Sticks, normalised: roll, pitch (forward = nose down), yaw in [-1, 1], throttle [0, 1]."""
+
+    roll: float = 0.0
+    pitch: float = 0.0
+    yaw: float = 0.0
+    throttle: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class NavLimits:
+    """Limits from the parameters: ANGLE_MAX [rad], speeds [m/s], radius [m], RTL altitude [m],
+    pilot yaw rate [rad/s], hover thrust and maximum thrust [N]."""
+
+    angle_max: float
+    wpnav_speed: float
+    speed_up: float
+    speed_down: float
+    wp_radius: float
+    rtl_alt: float
+    land_speed: float
+    land_speed_high: float
+    land_alt_low: float
+    pilot_yaw_rate: float
+    hover_thrust: float
+    max_thrust: float
+    takeoff_alt: float
+
+
+class Navigator:
+    """The flight-mode logic (see the module docstring). One per vehicle."""
+
+    def __init__(self, position_controller: PositionController, limits: NavLimits) -> None:
+        self.pos_ctl = position_controller
+        self.limits = limits
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every target (on boot, disarm and reboot)."""
+        self.target_ne: tuple[float, float] | None = None
+        self.target_alt: float | None = None
+        self.target_yaw: float | None = None
+        self.attitude_target: tuple[float, float, float, float | None, float] | None = None
+        self.attitude_target_us = 0
+        self.home_ne = (0.0, 0.0)
+        self.speed = self.limits.wpnav_speed
+        self.lean = (0.0, 0.0)
+        self.mission: list[MissionItem] = []
+        self.mission_index = 0
+        self.mission_done = False
+        self.reached: list[int] = []
+        self.rtl_stage = ""
+        self.loiter_until_us: int | None = None
+        self.landing = False
+        self.taking_off = False
+        self.origin_latlon: tuple[float, float] | None = None
+
+    # -- targets given by commands -----------------------------------------------------------
+
+    def enter(self, mode: Mode, nav: NavState) -> None:
+        """Initialise a mode's targets from where the vehicle is."""
+        self.target_ne = (nav.north, nav.east) if nav.position_valid else None
+        self.target_alt = nav.altitude
+        self.target_yaw = nav.yaw
+        self.attitude_target = None
+        self.landing = mode == Mode.LAND
+        self.taking_off = False
+        self.rtl_stage = "climb" if mode == Mode.RTL else ""
+        self.loiter_until_us = None
+        self.pos_ctl.reset()
+        if mode == Mode.AUTO:
+            self.mission_done = False
+            self._start_item(nav)
+
+    def takeoff(self, altitude: float, nav: NavState) -> None:
+        """Climb to ``altitude`` [m above home] holding the current horizontal position."""
+        self.target_ne = (nav.north, nav.east) if nav.position_valid else None
+        self.target_alt = altitude
+        self.target_yaw = nav.yaw
+        self.attitude_target = None
+        self.taking_off = True
+
+    def go_to(self, north: float, east: float, altitude: float, yaw: float | None) -> None:
+        """GUIDED position target [m NED from origin, m above home]."""
+        self.target_ne = (north, east)
+        self.target_alt = altitude
+        if yaw is not None:
+            self.target_yaw = yaw
+        self.attitude_target = None
+        self.taking_off = False
+
+    def set_speed(self, speed: float) -> None:
+        """DO_CHANGE_SPEED: horizontal speed of position moves [m/s], within (0, 50]."""
+        self.speed = max(0.1, min(speed, 50.0))
+        self.pos_ctl.gains = replace(self.pos_ctl.gains, wpnav_speed=self.speed)
+
+    def set_attitude(self, roll: float, pitch: float, yaw: float, yaw_rate: float | None,
+                     climb: float, now_us: int) -> None:
+        """GUIDED / GUIDED_NOGPS attitude target (SET_ATTITUDE_TARGET) with a climb rate."""
+        self.attitude_target = (roll, pitch, yaw, yaw_rate, climb)
+        self.attitude_target_us = now_us
+
+    # -- the setpoint ------------------------------------------------------------------------
+
+    def update_position(self, mode: Mode, nav: NavState, pilot: PilotInput, dt: float) -> None:
+        """Position loop (50 Hz): lean angles for the modes that hold or track a position."""
+        if not nav.position_valid:
+            self.lean = (0.0, 0.0)
+            return
+        pos = (nav.north, nav.east)
+        vel = (nav.v_north, nav.v_east)
+        if self.target_ne is None:
+            self.target_ne = pos
+        if mode == Mode.LOITER and (pilot.roll or pilot.pitch):
+            # Sticks fly a velocity; the held position follows the vehicle.
+            c, s = math.cos(nav.yaw), math.sin(nav.yaw)
+            fwd, right = -pilot.pitch * self.speed, pilot.roll * self.speed
+            lean = self.pos_ctl.update_velocity((c * fwd - s * right, s * fwd + c * right), vel,
+                                                nav.yaw, dt)
+            self.target_ne = pos
+        else:
+            lean = self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt)
+        self.lean = (lean.roll, lean.pitch)
+
+    def setpoint(self, mode: Mode, nav: NavState, pilot: PilotInput) -> Setpoint:
+        """The fast loop's demand for the current mode."""
+        if self.target_yaw is None:
+            self.target_yaw = nav.yaw
+        if mode == Mode.STABILIZE:
+            return Setpoint(*self._stick_attitude(pilot), self._pilot_yaw(pilot),
+                            thrust=self._throttle_curve(pilot.throttle))
+        if mode == Mode.ALT_HOLD:
+            return Setpoint(*self._stick_attitude(pilot), self._pilot_yaw(pilot),
+                            climb=self._stick_climb(pilot.throttle))
+        if mode == Mode.LOITER:
+            return Setpoint(*self.lean, self.target_yaw, self._pilot_yaw(pilot),
+                            climb=self._stick_climb(pilot.throttle))
+        if mode in (Mode.GUIDED, Mode.GUIDED_NOGPS):
+            att = self.attitude_target
+            if att is not None and nav.t_us - self.attitude_target_us <= (
+                    ATTITUDE_TARGET_TIMEOUT_US):
+                roll, pitch, yaw, yaw_rate, climb = att
+                if yaw_rate is not None:
+                    return Setpoint(roll, pitch, self._advance_yaw(yaw_rate), yaw_rate,
+                                    climb=climb)
+                self.target_yaw = yaw
+                return Setpoint(roll, pitch, yaw, climb=climb)
+            if mode == Mode.GUIDED_NOGPS:
+                return Setpoint(0.0, 0.0, self.target_yaw, climb=0.0)
+            return self._hold(nav)
+        if mode == Mode.LAND:
+            return self._land(nav)
+        if mode == Mode.RTL:
+            return self._rtl(nav)
+        if mode == Mode.AUTO:
+            return self._auto(nav)
+        return Setpoint(0.0, 0.0, self.target_yaw, climb=0.0)
+
+    # -- pieces ------------------------------------------------------------------------------
+
+    def _stick_attitude(self, pilot: PilotInput) -> tuple[float, float, float]:
+        a = self.limits.angle_max
+        return (pilot.roll * a, -pilot.pitch * a, self.target_yaw)  # type: ignore[return-value]
+
+    def _pilot_yaw(self, pilot: PilotInput) -> float:
+        rate = pilot.yaw * self.limits.pilot_yaw_rate
+        if rate:
+            self._advance_yaw(rate)
+        return rate
+
+    def _advance_yaw(self, rate: float) -> float:
+        """Integrate a yaw-rate demand into the yaw target over one fast-loop tick."""
+        y = (self.target_yaw or 0.0) + rate * self.fast_dt
+        self.target_yaw = math.atan2(math.sin(y), math.cos(y))
+        return self.target_yaw
+
+    fast_dt = 0.002  # set by the firmware from SCHED_LOOP_RATE
+
+    def _throttle_curve(self, throttle: float) -> float:
+        """STABILIZE: stick 0 -> 0 N, 0.5 -> hover, 1 -> maximum (two linear pieces)."""
+        lim = self.limits
+        if throttle <= 0.5:
+            return 2.0 * throttle * lim.hover_thrust
+        return lim.hover_thrust + (throttle - 0.5) * 2.0 * (lim.max_thrust - lim.hover_thrust)
+
+    def _stick_climb(self, throttle: float) -> float:
+        """ALT_HOLD/LOITER: the throttle stick is a climb rate, 10 % dead band around 0.5."""
+        dz = 0.05
+        lim = self.limits
+        if throttle > 0.5 + dz:
+            return (throttle - 0.5 - dz) / (0.5 - dz) * lim.speed_up
+        if throttle < 0.5 - dz:
+            return (throttle - 0.5 + dz) / (0.5 - dz) * lim.speed_down
+        return 0.0
+
+    def _hold(self, nav: NavState) -> Setpoint:
+        """Fly to / hold the position and altitude targets (GUIDED, and the legs of RTL/AUTO)."""
+        alt = self.target_alt if self.target_alt is not None else nav.altitude
+        if self.taking_off and abs(alt - nav.altitude) < 0.1:
+            self.taking_off = False
+        return Setpoint(*self.lean, self.target_yaw, altitude=alt)  # type: ignore[arg-type]
+
+    def _land(self, nav: NavState) -> Setpoint:
+        lim = self.limits
+        speed = lim.land_speed if nav.altitude < lim.land_alt_low else lim.land_speed_high
+        roll, pitch = self.lean if nav.position_valid else (0.0, 0.0)
+        self.landing = True
+        return Setpoint(roll, pitch, self.target_yaw, climb=-speed)  # type: ignore[arg-type]
+
+    def _distance_to_target(self, nav: NavState) -> float:
+        if self.target_ne is None:
+            return 0.0
+        return math.hypot(self.target_ne[0] - nav.north, self.target_ne[1] - nav.east)
+
+    def _rtl(self, nav: NavState) -> Setpoint:
+        lim = self.limits
+        if self.rtl_stage == "climb":
+            self.target_alt = max(lim.rtl_alt, nav.altitude)
+            if nav.altitude >= self.target_alt - 0.5:
+                self.rtl_stage = "return"
+                self.target_ne = self.home_ne
+        elif self.rtl_stage == "return":
+            self.target_ne = self.home_ne
+            if self._distance_to_target(nav) < lim.wp_radius:
+                self.rtl_stage = "land"
+        if self.rtl_stage == "land":
+            return self._land(nav)
+        return self._hold(nav)
+
+    # -- AUTO --------------------------------------------------------------------------------
+
+    @property
+    def current_item(self) -> MissionItem | None:
+        if 0 <= self.mission_index < len(self.mission):
+            return self.mission[self.mission_index]
+        return None
+
+    def start_mission(self, index: int, nav: NavState) -> None:
+        """Begin (or restart) the mission at item ``index``."""
+        self.mission_index = index
+        self.mission_done = False
+        self._start_item(nav)
+
+    def _ne_of(self, item: MissionItem, nav: NavState) -> tuple[float, float]:
+        if (item.x == 0 and item.y == 0) or self.origin_latlon is None:
+            return (nav.north, nav.east)
+        lat0, lon0 = self.origin_latlon
+        return local_tangent_plane(item.x * 1e-7, item.y * 1e-7, lat0, lon0)
+
+    def _start_item(self, nav: NavState) -> None:
+        """Set the targets of the current item; skip the home item 0 and DO commands."""
+        while True:
+            item = self.current_item
+            if item is None:
+                self.mission_done = True
+                return
+            if item.seq == 0 and item.command == NAV_WAYPOINT and self.mission_index == 0:
+                self.mission_index += 1  # item 0 is home, as ArduPilot stores it
+                continue
+            if item.command == DO_CHANGE_SPEED:
+                if item.param2 > 0.0:
+                    self.set_speed(item.param2)
+                self.reached.append(item.seq)
+                self.mission_index += 1
+                continue
+            break
+        self.loiter_until_us = None
+        self.landing = False
+        if item.command == NAV_TAKEOFF:
+            self.taking_off = True
+            self.target_ne = (nav.north, nav.east)
+            self.target_alt = item.z
+        elif item.command in (NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND):
+            self.target_ne = self._ne_of(item, nav)
+            if item.command != NAV_LAND:
+                self.target_alt = item.z if item.z > 0.0 else nav.altitude
+        elif item.command == NAV_RETURN_TO_LAUNCH:
+            self.rtl_stage = "climb"
+
+    def _advance(self, nav: NavState) -> None:
+        item = self.current_item
+        if item is not None:
+            self.reached.append(item.seq)
+        self.mission_index += 1
+        self._start_item(nav)
+
+    def _auto(self, nav: NavState) -> Setpoint:
+        item = self.current_item
+        if item is None or self.mission_done:
+            self.mission_done = True
+            return self._hold(nav)
+        lim = self.limits
+        cmd = item.command
+        if cmd == NAV_TAKEOFF:
+            if nav.altitude >= item.z - 0.3:
+                self.taking_off = False
+                self._advance(nav)
+            return self._hold(nav)
+        if cmd in (NAV_WAYPOINT, NAV_LOITER_TIME):
+            arrived = (self._distance_to_target(nav) < lim.wp_radius
+                       and abs((self.target_alt or 0.0) - nav.altitude) < 1.0)
+            if arrived:
+                hold_s = item.param1 if item.param1 > 0.0 else 0.0
+                if self.loiter_until_us is None:
+                    self.loiter_until_us = nav.t_us + round(hold_s * 1e6)
+                if nav.t_us >= self.loiter_until_us:
+                    self._advance(nav)
+            return self._hold(nav)
+        if cmd == NAV_LAND:
+            if self._distance_to_target(nav) > lim.wp_radius and not self.landing:
+                return self._hold(nav)
+            sp = self._land(nav)
+            if nav.landed:
+                self._advance(nav)
+            return sp
+        if cmd == NAV_RETURN_TO_LAUNCH:
+            sp = self._rtl(nav)
+            if nav.landed and self.rtl_stage == "land":
+                self._advance(nav)
+            return sp
+        self._advance(nav)
+        return self._hold(nav)
