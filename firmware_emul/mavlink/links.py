@@ -1,0 +1,278 @@
+"""MAVLink transports: a UDP link that sends to a fixed ground-station address, a TCP server
+that accepts several clients, and the parser of ``--out udp:HOST:PORT`` options.
+
+Every link is non-blocking: ``receive(now_us)`` does one poll of its sockets and returns the
+datagrams or byte chunks that arrived, each tagged with the peer it came from; ``send_to``
+answers one peer; ``broadcast`` sends telemetry to every peer. A peer is a hashable key: the
+(host, port) address for UDP, ("tcp", n) for the n-th accepted TCP client. Socket errors of a
+peer (a refused datagram, a reset connection) are counted in ``errors`` and never raised; a TCP
+client that disconnects is dropped and reported once by ``closed_peers()``.
+
+Times are integer microseconds of the firmware's simulated clock.
+"""
+
+from __future__ import annotations
+
+import socket
+from collections.abc import Hashable
+from dataclasses import dataclass
+
+Peer = Hashable
+Address = tuple[str, int]
+
+MAX_DATAGRAMS_PER_POLL = 256
+"""A UDP link reads at most this many datagrams per update (a flood cannot stall the loop; the
+rest waits in the socket buffer)."""
+
+MAX_TCP_BYTES_PER_POLL = 65536
+"""A TCP client's bytes read per update."""
+
+TCP_OUTBOX_LIMIT = 1 << 20
+"""Bytes queued for a slow TCP client before the client is dropped [bytes]."""
+
+PEER_TIMEOUT_US = 10_000_000
+"""A UDP peer that has been silent this long no longer gets telemetry (it is still answered
+when it talks again) [us]."""
+
+
+def parse_out(spec: str) -> Address:
+    """The (host, port) of an ``--out`` option, e.g. ``"udp:127.0.0.1:14551"``.
+
+    Raises ValueError naming the text for anything that is not ``udp:HOST:PORT`` with a port in
+    1..65535.
+    """
+    if not isinstance(spec, str):
+        raise ValueError(f"--out must be text like udp:127.0.0.1:14551, got {spec!r}")
+    parts = spec.strip().split(":")
+    if len(parts) != 3 or parts[0].lower() != "udp":
+        raise ValueError(f"--out must be udp:HOST:PORT (e.g. udp:127.0.0.1:14551), got {spec!r}")
+    host, port_text = parts[1], parts[2]
+    if not host:
+        raise ValueError(f"--out {spec!r}: empty host")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise ValueError(f"--out {spec!r}: port {port_text!r} is not a number") from None
+    if not 1 <= port <= 65535:
+        raise ValueError(f"--out {spec!r}: port {port} outside 1..65535")
+    return host, port
+
+
+@dataclass(frozen=True)
+class InstanceEndpoints:
+    """Default endpoints of SITL instance N (DESIGN.md section 5).
+
+    Attributes:
+        sysid: MAVLink system id, 1 + N
+        udp_targets: UDP out links: the GCS (127.0.0.1:14550) and the API client
+            (127.0.0.1:14540 + N)
+        tcp_bind: TCP server address, 127.0.0.1:5760 + 10 N
+    """
+
+    sysid: int
+    udp_targets: tuple[Address, ...]
+    tcp_bind: Address
+
+    @classmethod
+    def for_instance(cls, instance: int, host: str = "127.0.0.1") -> InstanceEndpoints:
+        """The defaults of instance ``instance`` (0..254); ValueError outside that range."""
+        if isinstance(instance, bool) or not isinstance(instance, int) or not 0 <= instance <= 254:
+            raise ValueError(f"instance must be an integer in 0..254, got {instance!r}")
+        return cls(
+            sysid=1 + instance,
+            udp_targets=((host, 14550), (host, 14540 + instance)),
+            tcp_bind=(host, 5760 + 10 * instance),
+        )
+
+
+class UdpOutLink:
+    """UDP from an ephemeral local port to a fixed target (a GCS listening there).
+
+    Replies go to the address a message came from; telemetry (``broadcast``) goes to the fixed
+    target and to every peer heard within PEER_TIMEOUT_US.
+
+    Args:
+        target: (host, port) the telemetry is sent to
+        bind: local address; port 0 = ephemeral
+    """
+
+    def __init__(self, target: Address = ("127.0.0.1", 14550),
+                 bind: Address = ("127.0.0.1", 0)) -> None:
+        self.target: Address = (str(target[0]), int(target[1]))
+        self.name = f"udp:{self.target[0]}:{self.target[1]}"
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.setblocking(False)
+        self._sock.bind(bind)
+        self._last_heard: dict[Address, int] = {}
+        self.errors = 0
+
+    @property
+    def local_address(self) -> Address:
+        """The (host, port) this link sends from and receives on."""
+        host, port = self._sock.getsockname()[:2]
+        return str(host), int(port)
+
+    def receive(self, now_us: int) -> list[tuple[Peer, bytes]]:
+        """The datagrams waiting now (at most MAX_DATAGRAMS_PER_POLL), with their senders."""
+        received: list[tuple[Peer, bytes]] = []
+        for _ in range(MAX_DATAGRAMS_PER_POLL):
+            try:
+                data, address = self._sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                # ICMP port unreachable of an earlier datagram surfaces here on Linux
+                self.errors += 1
+                continue
+            peer = (str(address[0]), int(address[1]))
+            self._last_heard[peer] = now_us
+            received.append((peer, data))
+        return received
+
+    def send_to(self, peer: Peer, data: bytes) -> None:
+        """Send one frame to one peer (an address)."""
+        try:
+            self._sock.sendto(data, peer)  # type: ignore[arg-type]
+        except OSError:
+            self.errors += 1
+
+    def broadcast(self, data: bytes, now_us: int) -> None:
+        """Send one frame to the target and to every recently heard peer."""
+        self.send_to(self.target, data)
+        stale = []
+        for peer, heard in self._last_heard.items():
+            if now_us - heard > PEER_TIMEOUT_US:
+                stale.append(peer)
+            elif peer != self.target:
+                self.send_to(peer, data)
+        for peer in stale:
+            del self._last_heard[peer]
+
+    def closed_peers(self) -> list[Peer]:
+        """UDP has no connections: always empty."""
+        return []
+
+    def close(self) -> None:
+        self._sock.close()
+
+
+class _TcpClient:
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.outbox = bytearray()
+
+
+class TcpServerLink:
+    """A TCP server accepting several clients, each its own peer.
+
+    Args:
+        bind: (host, port) to listen on; port 0 = ephemeral (tests)
+    """
+
+    def __init__(self, bind: Address = ("127.0.0.1", 5760)) -> None:
+        self._listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self._listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._listener.setblocking(False)
+        self._listener.bind(bind)
+        self._listener.listen(8)
+        host, port = self._listener.getsockname()[:2]
+        self.name = f"tcp:{host}:{port}"
+        self._clients: dict[Peer, _TcpClient] = {}
+        self._closed: list[Peer] = []
+        self._accepted = 0
+        self.errors = 0
+
+    @property
+    def local_address(self) -> Address:
+        host, port = self._listener.getsockname()[:2]
+        return str(host), int(port)
+
+    @property
+    def peer_count(self) -> int:
+        """Clients connected now."""
+        return len(self._clients)
+
+    def receive(self, now_us: int) -> list[tuple[Peer, bytes]]:
+        """Accept waiting clients, then read what each client sent."""
+        while True:
+            try:
+                sock, _ = self._listener.accept()
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                self.errors += 1
+                break
+            sock.setblocking(False)
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self._clients[("tcp", self._accepted)] = _TcpClient(sock)
+            self._accepted += 1
+        received: list[tuple[Peer, bytes]] = []
+        for peer, client in list(self._clients.items()):
+            try:
+                data = client.sock.recv(MAX_TCP_BYTES_PER_POLL)
+            except (BlockingIOError, InterruptedError):
+                self._flush(peer, client)
+                continue
+            except OSError:
+                self._drop(peer)
+                continue
+            if not data:
+                self._drop(peer)
+                continue
+            received.append((peer, data))
+            self._flush(peer, client)
+        return received
+
+    def send_to(self, peer: Peer, data: bytes) -> None:
+        client = self._clients.get(peer)
+        if client is None:
+            return
+        client.outbox += data
+        self._flush(peer, client)
+
+    def broadcast(self, data: bytes, now_us: int) -> None:
+        for peer in list(self._clients):
+            self.send_to(peer, data)
+
+    def closed_peers(self) -> list[Peer]:
+        """Peers that disconnected since the last call."""
+        closed, self._closed = self._closed, []
+        return closed
+
+    def _flush(self, peer: Peer, client: _TcpClient) -> None:
+        if not client.outbox:
+            return
+        try:
+            sent = client.sock.send(client.outbox)
+        except (BlockingIOError, InterruptedError):
+            sent = 0
+        except OSError:
+            self._drop(peer)
+            return
+        del client.outbox[:sent]
+        if len(client.outbox) > TCP_OUTBOX_LIMIT:
+            self.errors += 1
+            self._drop(peer)
+
+    def _drop(self, peer: Peer) -> None:
+        client = self._clients.pop(peer, None)
+        if client is None:
+            return
+        try:
+            client.sock.close()
+        except OSError:
+            self.errors += 1
+        self._closed.append(peer)
+
+    def close(self) -> None:
+        for peer in list(self._clients):
+            self._drop(peer)
+        self._listener.close()
+
+
+Link = UdpOutLink | TcpServerLink
+
+__all__ = [
+    "Address", "InstanceEndpoints", "Link", "MAX_DATAGRAMS_PER_POLL", "PEER_TIMEOUT_US", "Peer",
+    "TcpServerLink", "UdpOutLink", "parse_out",
+]
