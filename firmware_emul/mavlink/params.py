@@ -1,0 +1,105 @@
+"""The PARAM protocol over the vehicle's ParamStore.
+
+PARAM_REQUEST_LIST: every parameter as PARAM_VALUE with one constant param_count and
+param_index 0..N-1 (the store's sorted order), paced PARAMS_PER_UPDATE per update as ArduPilot
+paces them (a GCS re-requests any it missed with PARAM_REQUEST_READ). PARAM_REQUEST_READ: by
+param_index when it is >= 0, else by name. PARAM_SET: range-checked by the store; the stored
+value is echoed as PARAM_VALUE to every link (a refused set echoes the unchanged value and sends
+a STATUSTEXT with the reason). Integer parameters travel C-cast to float with param_type
+MAV_PARAM_TYPE_INT32, floats as MAV_PARAM_TYPE_REAL32 (ArduPilot's convention).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import TYPE_CHECKING
+
+from firmware_emul.mavlink.dialect import MAVLinkMessage
+from firmware_emul.vehicle.params import ParamError
+
+if TYPE_CHECKING:
+    from firmware_emul.mavlink.server import Handler, MavlinkServer, Source
+
+MAV_PARAM_TYPE_INT32 = 6
+MAV_PARAM_TYPE_REAL32 = 9
+PARAMS_PER_UPDATE = 5
+"""PARAM_VALUEs of a PARAM_REQUEST_LIST sent per update (500 Hz: 2500 per second)."""
+MAV_SEVERITY_WARNING = 4
+
+
+class ParamService:
+    """PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET."""
+
+    def __init__(self, server: MavlinkServer) -> None:
+        self._server = server
+        self._pending: dict[Source, deque[int]] = {}
+
+    def handlers(self) -> dict[str, Handler]:
+        return {
+            "PARAM_REQUEST_LIST": self._on_request_list,
+            "PARAM_REQUEST_READ": self._on_request_read,
+            "PARAM_SET": self._on_set,
+        }
+
+    @property
+    def sending(self) -> bool:
+        """A PARAM_REQUEST_LIST is still being answered."""
+        return bool(self._pending)
+
+    def tick(self, now_us: int) -> None:
+        budget = PARAMS_PER_UPDATE
+        for source in list(self._pending):
+            queue = self._pending[source]
+            while queue and budget > 0:
+                self._server.send(self.param_value(queue.popleft()), source)
+                budget -= 1
+            if not queue:
+                del self._pending[source]
+            if budget == 0:
+                break
+
+    def param_value(self, index: int) -> MAVLinkMessage:
+        """PARAM_VALUE of the parameter at ``index``."""
+        store = self._server.params
+        name = store.name_at(index)
+        kind = store.definition(name).kind
+        param_type = MAV_PARAM_TYPE_INT32 if kind == "int" else MAV_PARAM_TYPE_REAL32
+        return self._server.mav.param_value_encode(
+            name.encode("ascii"), store.as_float(name), param_type, store.count, index)
+
+    def _on_request_list(self, message: MAVLinkMessage, source: Source) -> None:
+        self._pending[source] = deque(range(self._server.params.count))
+
+    def _on_request_read(self, message: MAVLinkMessage, source: Source) -> None:
+        store = self._server.params
+        try:
+            if message.param_index >= 0:
+                index = message.param_index
+                store.name_at(index)
+            else:
+                index = store.index_of(_name(message.param_id))
+        except ParamError:
+            self._server.stats["param_unknown"] += 1
+            return
+        self._server.send(self.param_value(index), source)
+
+    def _on_set(self, message: MAVLinkMessage, source: Source) -> None:
+        store = self._server.params
+        name = _name(message.param_id)
+        if name not in store:
+            self._server.stats["param_unknown"] += 1
+            self._server.statustext(MAV_SEVERITY_WARNING, f"Param {name!r} not found", source)
+            return
+        try:
+            store.set(name, float(message.param_value))
+        except ParamError as exc:
+            self._server.stats["param_set_refused"] += 1
+            self._server.statustext(MAV_SEVERITY_WARNING, str(exc), source)
+        self._server.send(self.param_value(store.index_of(name)))
+
+
+def _name(param_id: object) -> str:
+    """The parameter name of a param_id field (str or bytes, NUL-padded)."""
+    if isinstance(param_id, bytes):
+        param_id = param_id.decode("ascii", errors="replace")
+    return str(param_id).split("\x00", 1)[0].strip()
