@@ -195,11 +195,27 @@ class Rig:
                                     signing_key_file=key_file)
         self.now_us = 0
         self.received: list = []
+        self._matched_upto = 0
 
     def step(self, ticks: int = 1) -> None:
         for _ in range(ticks):
             self.server.update(self.now_us)
             self.now_us += TICK_US
+
+    def clear(self) -> None:
+        """Forget every message received so far."""
+        self.drain()
+        self.received.clear()
+        self._matched_upto = 0
+
+    def run(self, ticks: int) -> None:
+        """Step ``ticks`` ticks, collecting what the client receives into ``received`` (drained
+        every 10 ticks so the client's socket buffer never overflows)."""
+        for done in range(ticks):
+            self.step()
+            if done % 10 == 9:
+                self.drain()
+        self.drain()
 
     def drain(self, conn=None) -> list:
         """Every message waiting at the client, also appended to ``received``."""
@@ -215,12 +231,22 @@ class Rig:
         return got
 
     def run_until(self, predicate, max_ticks: int = 2000, conn=None) -> list:
-        """Step until a received message satisfies ``predicate``; the matching messages."""
-        for _ in range(max_ticks):
+        """Step until a message satisfies ``predicate``; the matching messages. Messages that
+        arrived earlier and were not matched by an earlier call count too."""
+        own = conn is None or conn is self.gcs
+        for _ in range(max_ticks + 1):
+            if own:
+                self.drain()
+                matches = [m for m in self.received[self._matched_upto:] if predicate(m)]
+                if matches:
+                    last = max(i for i, m in enumerate(self.received) if m is matches[-1])
+                    self._matched_upto = last + 1
+                    return matches
+            else:
+                matches = [m for m in self.drain(conn) if predicate(m)]
+                if matches:
+                    return matches
             self.step()
-            matches = [m for m in self.drain(conn) if predicate(m)]
-            if matches:
-                return matches
         raise AssertionError("no matching message within "
                              f"{max_ticks * TICK_US / 1e6:.1f} s of simulated time")
 

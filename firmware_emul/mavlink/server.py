@@ -124,7 +124,7 @@ class MavlinkServer:
                 self._parsers.pop((index, peer), None)
                 self.stats["peer_closed"] += 1
             for peer, data in link.receive(self.now_us):
-                self._receive(index, peer, data)
+                self.receive_bytes(index, peer, data)
         self.heartbeat.tick(self.now_us)
         self.streams.tick(self.now_us)
         self.param_protocol.tick(self.now_us)
@@ -140,7 +140,9 @@ class MavlinkServer:
             self.tlog.close()
 
     # --- receiving ----------------------------------------------------------------------
-    def _receive(self, link_index: int, peer: Peer, data: bytes) -> None:
+    def receive_bytes(self, link_index: int, peer: Peer, data: bytes) -> None:
+        """Handle bytes a peer sent on link ``link_index``, as if the link had read them (used
+        by update(); also for in-process transports and tests)."""
         key = (link_index, peer)
         parser = self._parsers.get(key)
         if parser is None:
