@@ -195,7 +195,7 @@ class Rig:
                                     signing_key_file=key_file)
         self.now_us = 0
         self.received: list = []
-        self._matched_upto = 0
+        self._consumed: set[int] = set()
 
     def step(self, ticks: int = 1) -> None:
         for _ in range(ticks):
@@ -206,7 +206,8 @@ class Rig:
         """Forget every message received so far."""
         self.drain()
         self.received.clear()
-        self._matched_upto = 0
+        self._consumed.clear()
+        self._consumed: set[int] = set()
 
     def run(self, ticks: int) -> None:
         """Step ``ticks`` ticks, collecting what the client receives into ``received`` (drained
@@ -237,11 +238,11 @@ class Rig:
         for _ in range(max_ticks + 1):
             if own:
                 self.drain()
-                matches = [m for m in self.received[self._matched_upto:] if predicate(m)]
-                if matches:
-                    last = max(i for i, m in enumerate(self.received) if m is matches[-1])
-                    self._matched_upto = last + 1
-                    return matches
+                found = [i for i in range(len(self.received))
+                         if i not in self._consumed and predicate(self.received[i])]
+                if found:
+                    self._consumed.update(found)
+                    return [self.received[i] for i in found]
             else:
                 matches = [m for m in self.drain(conn) if predicate(m)]
                 if matches:
