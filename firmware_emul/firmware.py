@@ -128,6 +128,7 @@ class Firmware:
         self.thrust_limited = False
         self.thrust_demand = 0.0
         self.last_sensor_us: int | None = None
+        self.stale_frames = 0
         self.truth = None
         self.home: tuple[float, float, float] | None = None
         self._last_fix = None
@@ -224,6 +225,12 @@ class Firmware:
     def handle(self, frame: SensorFrame) -> ActuatorFrame:
         """One exchange: feed the chips, run every task due by the frame's time, answer with
         the motor commands."""
+        if frame.t_us <= self.now_us:
+            # The firmware's clock ran on while the physics was silent (idle): a frame from
+            # before that time is answered with the current outputs until the physics has
+            # caught up, never fed (the chips' and tasks' time cannot go back).
+            self.stale_frames += 1
+            return ActuatorFrame(frame.frame, self.motors, self.arming.armed)
         self.last_sensor_us = frame.t_us
         if frame.truth is not None:
             self.truth = frame.truth
