@@ -1,10 +1,13 @@
 """The `sitl` command.
 
+    sitl [VEHICLE OPTIONS]        one vehicle: physics and firmware processes (sitl.launcher)
+    sitl physics [WORLD OPTIONS]  the world alone, waiting for a firmware on the link
     sitl replay MOTORS.csv --out STATES.csv [--dynamics paper|rigid-body] [--without TERM]...
                 [--dt S] [--with ground,motors,drag,wind,...]
-    sitl demo   (what `make run` shows: the paper's model flown open loop, printed)
+    sitl demo                     the paper's model flown open loop, printed
 
-Exit status: 0 on success, 2 on bad input (one line on stderr naming the problem).
+Exit status: 0 on success, 2 on bad input (one line on stderr naming the problem); the
+vehicle and physics commands document their own (sitl.launcher, sitl.physics_process).
 """
 
 from __future__ import annotations
@@ -38,6 +41,17 @@ def _positive_float(text: str) -> float:
     if not (math.isfinite(value) and value > 0.0):
         raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
     return value
+
+
+def _address(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    try:
+        number = int(port)
+    except ValueError:
+        number = -1
+    if not host or not 1 <= number <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT with a port in 1..65535")
+    return host, number
 
 
 def _split_names(values: Sequence[str] | None) -> list[str]:
@@ -79,6 +93,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="Dryden turbulence intensity (with wind)")
 
     sub.add_parser("demo", help="fly the paper's model open loop and print the states")
+
+    ph = sub.add_parser("physics", help="the world alone, waiting for a firmware on the link",
+                        description="Run the physics process: bind the link of instance N and "
+                        "wait for a firmware (firmware-emul) to connect.")
+    add_world_options(ph)
+    ph.add_argument("--bind", type=_address, metavar="HOST:PORT",
+                    help="link address (default 127.0.0.1:9002 + 10 N)")
+    ph.add_argument("--silence-timeout", type=_duration, default=1.0, metavar="S",
+                    help="stop when the firmware is silent this long [s wall] (default 1)")
     return parser
 
 
@@ -138,12 +161,176 @@ def _demo() -> int:
     return 0
 
 
+SUBCOMMANDS = ("replay", "demo", "physics")
+
+
+def _speedup(text: str) -> float | None:
+    if text == "max":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number or 'max'")
+    return value
+
+
+def _instance(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if not 0 <= n <= 254:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an instance number in 0..254")
+    return n
+
+
+def _seed(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a seed (an integer >= 0)")
+    return n
+
+
+def _duration(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number of seconds")
+    return value
+
+
+def add_world_options(p: argparse.ArgumentParser) -> None:
+    """The options of the world, shared by `sitl` and `sitl physics`."""
+    p.add_argument("--instance", type=_instance, default=0, metavar="N",
+                   help="instance N: ports offset by N (link 9002+10N, MAVLink 5760+10N ...)")
+    p.add_argument("--speedup", type=_speedup, default=1.0, metavar="X|max",
+                   help="simulated seconds per wall second (default 1; max: flat out)")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of every random draw")
+    p.add_argument("--dynamics", default="paper", choices=list(VARIANTS))
+    p.add_argument("--without", action="append", metavar="TERM",
+                   help="switch a model term off (repeatable or comma-separated)")
+    p.add_argument("--with", dest="additions", action="append", metavar="NAME",
+                   help="additions to the printed model (default: all)")
+    p.add_argument("--home", metavar="LAT,LON,ALT,HDG",
+                   help="home: degrees, metres MSL, compass heading (default: Poznan, Piotrowo)")
+    p.add_argument("--duration", type=_duration, metavar="SECONDS",
+                   help="stop after this much simulated time (exit 0)")
+    p.add_argument("--log", metavar="DIR", help="write DIR/truth.csv (and DIR/flight.tlog)")
+    p.add_argument("--wind", metavar="SPEED,FROM_DEG[,UP]", help="steady wind [m/s, deg]")
+    p.add_argument("--turbulence", metavar="light|moderate|severe|W20",
+                   help="Dryden turbulence intensity")
+    p.add_argument("--gust", action="append", metavar="START,DURATION,SPEED,FROM_DEG",
+                   help="a 1-cosine discrete gust (repeatable)")
+    p.add_argument("--impulse", action="append", metavar="START,DUR,FX,FY,FZ,TX,TY,TZ",
+                   help="a body-frame force/torque impulse [s, N, N m] (repeatable)")
+
+
+def world_config(args: argparse.Namespace):
+    """The WorldConfig of parsed world options (UsageError naming a bad value)."""
+    from sitl.disturbances import parse_impulse
+    from sitl.geodesy import DEFAULT_HOME, parse_home
+    from sitl.wind import parse_gust, parse_turbulence, parse_wind
+    from sitl.world import ADDITIONS, WorldConfig, parse_additions
+
+    try:
+        without = _split_names(args.without)
+        for name in without:
+            if name not in TERMS[args.dynamics]:
+                raise ValueError(f"--without {name!r}: not a term of the {args.dynamics} model; "
+                                 f"known: {', '.join(sorted(TERMS[args.dynamics]))}")
+        names = _split_names(args.additions)
+        return WorldConfig(
+            dynamics=args.dynamics, without=frozenset(without),
+            additions=parse_additions(names) if names else frozenset(ADDITIONS),
+            seed=args.seed,
+            home=parse_home(args.home) if args.home else DEFAULT_HOME,
+            steady_wind_nwu=parse_wind(args.wind) if args.wind else (0.0, 0.0, 0.0),
+            turbulence_w20=parse_turbulence(args.turbulence) if args.turbulence else 0.0,
+            gusts=tuple(parse_gust(g) for g in args.gust or ()),
+            impulses=tuple(parse_impulse(i) for i in args.impulse or ()),
+        )
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _physics(args: argparse.Namespace) -> int:
+    import signal
+
+    from sitl.link.udp import UdpPhysicsLink, link_address
+    from sitl.physics_process import run_physics
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupt)
+    config = world_config(args)
+    bind = args.bind or link_address(args.instance)
+    try:
+        link = UdpPhysicsLink(bind, silence_timeout_s=args.silence_timeout)
+    except OSError as exc:
+        raise UsageError(f"cannot bind the link at {bind[0]}:{bind[1]}: {exc.strerror}") from None
+    return run_physics(config, link, args.duration, args.log, args.speedup,
+                       instance=args.instance)
+
+
+def build_vehicle_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="sitl",
+        description="Start one Hornet SITL vehicle: physics and firmware processes. Other "
+        "commands: sitl physics | replay | demo (see `sitl COMMAND --help`).",
+    )
+    add_world_options(p)
+    p.add_argument("--params", metavar="FILE", help="ArduPilot .parm file for the firmware")
+    p.add_argument("--out", action="append", default=[], metavar="udp:HOST:PORT",
+                   help="extra MAVLink UDP target (repeatable)")
+    p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file")
+    return p
+
+
+def _vehicle(argv: Sequence[str]) -> int:
+    from sitl.launcher import run
+
+    parser = build_vehicle_parser()
+    args = parser.parse_args(argv)
+    world_config(args)  # validate here, so a bad value is one line and exit 2
+    passthrough = {"--params", "--out", "--signing-key"}
+    physics_args: list[str] = []
+    firmware_args = ["--instance", str(args.instance)]
+    it = iter(argv)
+    for token in it:  # every vehicle option takes one value: --name VALUE or --name=VALUE
+        key = token.split("=", 1)[0]
+        pair = [token] if "=" in token else [token, next(it)]
+        if key in passthrough:
+            firmware_args += pair
+        else:
+            physics_args += pair
+        if key == "--log":
+            firmware_args += pair
+    return run(physics_args, firmware_args)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in SUBCOMMANDS:
+        try:
+            return _vehicle(argv)
+        except UsageError as exc:
+            print(f"sitl: error: {exc}", file=sys.stderr)
+            return 2
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         if args.command == "replay":
             return _replay(args)
+        if args.command == "physics":
+            return _physics(args)
         return _demo()
     except (ScheduleError, UsageError) as exc:
         print(f"sitl {args.command}: error: {exc}", file=sys.stderr)

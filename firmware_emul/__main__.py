@@ -1,0 +1,3 @@
+from firmware_emul.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,81 @@
+"""The `firmware-emul` command: the flight controller alone, connecting to a physics.
+
+    firmware-emul [--instance N] [--physics HOST:PORT] [--params FILE] [--out udp:HOST:PORT]...
+                  [--log DIR] [--signing-key FILE] [--no-default-links]
+
+Prints `READY sysid=<n> udp=<host:port,...> tcp=<host:port>` once MAVLink is up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from firmware_emul.mavlink.links import parse_out
+from firmware_emul.process import FirmwareOptions, run_firmware
+from firmware_emul.vehicle.params import ParamError
+
+
+def parse_address(text: str) -> tuple[str, int]:
+    """HOST:PORT -> (host, port); argparse error naming the value otherwise."""
+    host, _, port = text.rpartition(":")
+    try:
+        number = int(port)
+    except ValueError:
+        number = -1
+    if not host or not 1 <= number <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT with a port in 1..65535")
+    return host, number
+
+
+def _out(text: str) -> tuple[str, int]:
+    try:
+        return parse_out(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _instance(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if not 0 <= n <= 254:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an instance number in 0..254")
+    return n
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="firmware-emul",
+                                description="Hornet flight controller emulator (one process).")
+    p.add_argument("--instance", type=_instance, default=0, help="SITL instance N (ports)")
+    p.add_argument("--physics", type=parse_address, metavar="HOST:PORT",
+                   help="physics link address (default 127.0.0.1:9002 + 10 N)")
+    p.add_argument("--params", metavar="FILE", help="ArduPilot .parm file to load")
+    p.add_argument("--out", type=_out, action="append", default=[], metavar="udp:HOST:PORT",
+                   help="extra MAVLink UDP target (repeatable)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address of the default MAVLink links (default loopback)")
+    p.add_argument("--no-default-links", action="store_true",
+                   help="no UDP 14550/14540+N and TCP 5760+10N links (only --out)")
+    p.add_argument("--log", metavar="DIR", help="write DIR/flight.tlog")
+    p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file")
+    p.add_argument("--connect-timeout", type=float, default=30.0, metavar="S",
+                   help="wait this long for a physics [s] (default 30)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    options = FirmwareOptions(
+        instance=args.instance, physics=args.physics, params_file=args.params,
+        outs=tuple(args.out), host=args.host, default_links=not args.no_default_links,
+        log_dir=args.log, signing_key_file=args.signing_key,
+        connect_timeout_s=args.connect_timeout,
+    )
+    try:
+        return run_firmware(options)
+    except (ParamError, ValueError, OSError) as exc:
+        print(f"firmware-emul: error: {exc}", file=sys.stderr)
+        return 2

@@ -1,0 +1,179 @@
+"""The firmware process: the emulated flight controller connected to a physics over the link,
+and to ground stations over MAVLink.
+
+Main loop: receive a sensor frame, run the firmware on it, send the motor commands back (the
+physics can integrate the next frame at once), then serve MAVLink at the firmware's simulated
+time. When the physics is silent the firmware's own clock goes on with the wall clock, so its
+sensor-link failsafe lands and disarms and MAVLink stays up; the loss is reported by name.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from firmware_emul.firmware import Firmware
+from firmware_emul.mavlink.links import InstanceEndpoints, TcpServerLink, UdpOutLink
+from firmware_emul.mavlink.server import MavlinkServer
+from firmware_emul.mavlink.signing import load_key
+from firmware_emul.mavlink.tlog import TlogWriter
+from firmware_emul.vehicle.param_defs import default_store
+from sitl.link.codec import Hello, LinkError, PeerBye, hello_problem
+from sitl.link.udp import Address, UdpFirmwareLink, link_address
+
+EXIT_OK = 0  #: the physics ended the run (BYE)
+EXIT_CONNECT = 3  #: no physics answered, or the run was refused
+EXIT_PHYSICS_LOST = 5  #: the physics stayed silent for the give-up time
+EXIT_INTERRUPTED = 130  #: Ctrl-C or SIGTERM
+
+#: Physics silence [s, wall] after which the firmware's clock runs on its own (an ordinary
+#: pause of the physics process, e.g. a busy machine, stays well below it).
+IDLE_AFTER_S = 0.25
+
+
+@dataclass(frozen=True)
+class FirmwareOptions:
+    """How the firmware process is set up.
+
+    Attributes:
+        instance: SITL instance N (default ports are offset by it).
+        physics: the physics link address (default 127.0.0.1:9002 + 10 N).
+        params_file: an ArduPilot .parm file loaded over the defaults.
+        outs: extra UDP targets (host, port) for MAVLink.
+        host: address the MAVLink links bind and send to (loopback unless asked).
+        default_links: the default UDP outs (14550, 14540 + N) and TCP server (5760 + 10 N).
+        log_dir: DIR/flight.tlog of every MAVLink message sent and received.
+        signing_key_file: a MAVLink 2 signing key (32 bytes raw or 64 hex digits).
+        connect_timeout_s: how long to wait for a physics to answer [s, wall].
+        silence_report_s: physics silence after which it is reported [s, wall].
+        give_up_s: physics silence after which the process exits [s, wall].
+    """
+
+    instance: int = 0
+    physics: Address | None = None
+    params_file: str | None = None
+    outs: tuple[Address, ...] = ()
+    host: str = "127.0.0.1"
+    default_links: bool = True
+    log_dir: str | None = None
+    signing_key_file: str | None = None
+    connect_timeout_s: float = 30.0
+    silence_report_s: float = 1.0
+    give_up_s: float = 30.0
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def accept_run(firmware: Firmware):
+    """The HELLO check: protocol sanity, then that the exchange period is the loop period."""
+
+    def check(hello: Hello) -> str | None:
+        problem = hello_problem(hello)
+        if problem:
+            return problem
+        if hello.exchange_period_us != firmware.fast_period_us:
+            return (f"exchange period {hello.exchange_period_us} us is not the firmware's loop "
+                    f"period {firmware.fast_period_us} us (SCHED_LOOP_RATE)")
+        return None
+
+    return check
+
+
+def build_links(options: FirmwareOptions, endpoints: InstanceEndpoints) -> list:
+    """The MAVLink links of this run: the default ones, then every --out."""
+    links: list = []
+    if options.default_links:
+        links += [UdpOutLink(target) for target in endpoints.udp_targets]
+        links.append(TcpServerLink(endpoints.tcp_bind))
+    links += [UdpOutLink(target) for target in options.outs]
+    return links
+
+
+def ready_line(sysid: int, links: list) -> str:
+    """`READY sysid=<n> udp=<host:port,...> tcp=<host:port>`: the one line a launcher or a
+    test waits for (the UDP targets a GCS listens on, the TCP address it connects to)."""
+    udp = ",".join(f"{link.target[0]}:{link.target[1]}" for link in links
+                   if isinstance(link, UdpOutLink))
+    tcp = ",".join(f"{link.local_address[0]}:{link.local_address[1]}" for link in links
+                   if isinstance(link, TcpServerLink))
+    return f"READY sysid={sysid} udp={udp} tcp={tcp or '-'}"
+
+
+def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
+                 err: TextIO | None = None) -> int:
+    """Run the firmware process; return its exit code (see the EXIT_ constants)."""
+    out = out or sys.stdout
+    err = err or sys.stderr
+    signal.signal(signal.SIGTERM, _interrupt)
+    params = default_store()
+    if options.params_file:
+        params.load(options.params_file)
+    endpoints = InstanceEndpoints.for_instance(options.instance, options.host)
+    firmware = Firmware(params, sysid=endpoints.sysid)
+    link = UdpFirmwareLink(options.physics or link_address(options.instance),
+                           name="firmware-emul")
+    server = None
+    reason = "firmware stopped"
+    try:
+        try:
+            hello = link.connect(options.connect_timeout_s, accept=accept_run(firmware))
+        except LinkError as error:
+            print(f"firmware-emul: {error}", file=err)
+            return EXIT_CONNECT
+        if hello.sysid != firmware.sysid:
+            firmware.params.set("SYSID_THISMAV", hello.sysid)
+        key = load_key(options.signing_key_file) if options.signing_key_file else None
+        tlog = TlogWriter(Path(options.log_dir)) if options.log_dir else None
+        server = MavlinkServer(firmware, params, build_links(options, endpoints), firmware.sysid,
+                               tlog=tlog, signing_key=key)
+        print(ready_line(firmware.sysid, server.links), file=out, flush=True)
+        return _serve(firmware, link, server, options, err)
+    except KeyboardInterrupt:
+        reason = "firmware interrupted"
+        return EXIT_INTERRUPTED
+    finally:
+        if server is not None:
+            server.close()
+        link.close(reason)
+
+
+def _serve(firmware: Firmware, link: UdpFirmwareLink, server: MavlinkServer,
+           options: FirmwareOptions, err: TextIO) -> int:
+    poll_s = 0.02
+    silent_since: float | None = None
+    reported = False
+    while True:
+        try:
+            frame = link.recv_sensors(poll_s)
+        except PeerBye as bye:
+            print(f"firmware-emul: {bye}", file=err)
+            return EXIT_OK
+        if frame is not None:
+            link.send_actuators(firmware.handle(frame))
+            if reported:
+                print("firmware-emul: physics back", file=err)
+            silent_since, reported = None, False
+        else:
+            now = time.monotonic()
+            if silent_since is None:
+                silent_since = now - poll_s
+            silence = now - silent_since
+            if silence >= IDLE_AFTER_S:
+                # The physics stopped: the firmware's own clock runs on the wall clock.
+                firmware.idle(firmware.now_us + round(poll_s * 1e6))
+            if silence >= options.silence_report_s and not reported:
+                print(f"firmware-emul: physics at {link.physics[0]}:{link.physics[1]} silent "
+                      f"for {options.silence_report_s} s after frame "
+                      f"{link.stats.received}; sensor failsafe will land and disarm", file=err)
+                reported = True
+            if silence >= options.give_up_s:
+                print(f"firmware-emul: physics silent for {options.give_up_s} s; stopping",
+                      file=err)
+                return EXIT_PHYSICS_LOST
+        server.update(firmware.now_us)

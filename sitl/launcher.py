@@ -1,0 +1,161 @@
+"""`sitl`: one vehicle, as two supervised OS processes.
+
+The launcher starts the physics (`sitl physics`) and the flight controller (`firmware-emul`)
+as separate processes wired by the link of instance N, waits until the firmware reports
+MAVLink up, prints exactly one line
+
+    READY sysid=<n> udp=<host:port,...> tcp=<host:port>
+
+and supervises: when the physics ends the run (``--duration`` reached) both stop and the exit
+status is 0; when either process dies otherwise, the other is stopped and the launcher exits
+with status 1 and a message naming the process and its exit status or signal. Ctrl-C or
+SIGTERM stops both cleanly (exit status 0).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TextIO
+
+READY_TIMEOUT_S = 60.0
+STOP_TIMEOUT_S = 5.0
+
+
+@dataclass
+class Child:
+    """One supervised process."""
+
+    name: str
+    argv: list[str]
+    process: subprocess.Popen | None = None
+    lines: list[str] = field(default_factory=list)
+
+    def describe_exit(self) -> str:
+        code = self.process.returncode if self.process else None
+        if code is None:
+            return "is still running"
+        if code < 0:
+            try:
+                name = signal.Signals(-code).name
+            except ValueError:
+                name = str(-code)
+            return f"was killed by signal {name}"
+        return f"exited with status {code}"
+
+
+def child_commands(physics_args: Sequence[str], firmware_args: Sequence[str]
+                   ) -> tuple[Child, Child]:
+    """The two processes, run with this interpreter (so a venv's packages are theirs too)."""
+    py = sys.executable
+    return (Child("physics", [py, "-m", "sitl", "physics", *physics_args]),
+            Child("firmware", [py, "-m", "firmware_emul", *firmware_args]))
+
+
+def _relay(child: Child, stream, out: TextIO, ready: threading.Event, ready_line: list[str],
+           echo: bool) -> None:
+    """Copy a child's output lines to ``out`` (prefixed), catching the READY line."""
+    for raw in iter(stream.readline, ""):
+        line = raw.rstrip("\n")
+        child.lines.append(line)
+        if line.startswith("READY ") and not ready.is_set():
+            ready_line.append(line)
+            ready.set()
+        elif echo:
+            print(f"[{child.name}] {line}", file=out, flush=True)
+
+
+def run(physics_args: Sequence[str], firmware_args: Sequence[str], out: TextIO | None = None,
+        err: TextIO | None = None) -> int:
+    """Start, announce and supervise both processes; return the launcher's exit status."""
+    out = out or sys.stdout
+    err = err or sys.stderr
+    physics, firmware = child_commands(physics_args, firmware_args)
+    stop = threading.Event()
+
+    def request_stop(signum, frame) -> None:
+        stop.set()
+
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    ready = threading.Event()
+    ready_line: list[str] = []
+    threads = []
+    try:
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        for child in (physics, firmware):
+            child.process = subprocess.Popen(
+                child.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                env=env, start_new_session=True,
+            )
+            t = threading.Thread(target=_relay, args=(child, child.process.stdout, err, ready,
+                                                      ready_line, True), daemon=True)
+            t.start()
+            threads.append(t)
+        deadline = time.monotonic() + READY_TIMEOUT_S
+        announced = False
+        while True:
+            if ready.is_set() and not announced:
+                print(ready_line[0], file=out, flush=True)
+                announced = True
+            if stop.is_set():
+                _stop_all((firmware, physics))
+                return 0
+            for child in (physics, firmware):
+                if child.process.poll() is not None:
+                    return _one_ended(child, physics, firmware, announced, ready_line, out, err,
+                                      threads)
+            if not announced and time.monotonic() > deadline:
+                print(f"sitl: no READY from the firmware within {READY_TIMEOUT_S} s", file=err)
+                _stop_all((firmware, physics))
+                return 1
+            time.sleep(0.02)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        _stop_all((firmware, physics))
+
+
+def _one_ended(child: Child, physics: Child, firmware: Child, announced: bool,
+               ready_line: list[str], out: TextIO, err: TextIO, threads) -> int:
+    """A child has ended: a physics that reached its duration ends the run cleanly; anything
+    else stops the other and fails, naming who died and how."""
+    if child is physics and physics.process.returncode == 0:
+        try:
+            firmware.process.wait(STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            _stop_all((firmware,))
+        for t in threads:
+            t.join(1.0)
+        if not announced and ready_line:
+            print(ready_line[0], file=out, flush=True)
+        return 0
+    other = firmware if child is physics else physics
+    _stop_all((other,))
+    for t in threads:
+        t.join(1.0)
+    why = child.lines[-1] if child.lines else ""
+    print(f"sitl: the {child.name} process {child.describe_exit()}"
+          + (f" ({why})" if why else "") + f"; stopped the {other.name}", file=err)
+    return 1
+
+
+def _stop_all(children: Sequence[Child]) -> None:
+    """SIGTERM each running child (its clean stop), then SIGKILL what is left."""
+    running = [c for c in children if c.process is not None and c.process.poll() is None]
+    for c in running:
+        try:
+            c.process.send_signal(signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+    for c in running:
+        try:
+            c.process.wait(STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            c.process.kill()
+            c.process.wait()
