@@ -156,6 +156,8 @@ class MavlinkServer:
             parser.buf = bytearray()
             parser.buf_index = 0
             return
+        if messages and self.signing.enabled:
+            self.signing.adopt(parser)
         for message in messages:
             if message.get_type() == "BAD_DATA":
                 reason = str(getattr(message, "reason", ""))

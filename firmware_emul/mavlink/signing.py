@@ -101,10 +101,22 @@ class SigningService:
             signing.timestamp = max(signing.timestamp, signing_timestamp(self._server.now_us))
 
     def tick(self, now_us: int) -> None:
-        """Keep outgoing timestamps at least at simulated time."""
+        """Keep outgoing timestamps at least at simulated time and at the newest timestamp
+        accepted from any peer (a peer rejects a new stream more than 60 s older than its own
+        clock, so our timestamps follow the clients' once they have spoken)."""
         if self.key is None:
             return
-        stamp = signing_timestamp(now_us)
+        objects = self._server.mavlink_objects()
+        stamp = max([signing_timestamp(now_us)] + [mav.signing.timestamp for mav in objects])
+        for mav in objects:
+            mav.signing.timestamp = stamp
+
+    def adopt(self, parser: MAVLink) -> None:
+        """After a parser accepted a signed message: our packers' timestamps follow it, so the
+        very next reply is not older than the peer's clock."""
+        if self.key is None:
+            return
+        stamp = parser.signing.timestamp
         for mav in self._server.mavlink_objects():
             if mav.signing.timestamp < stamp:
                 mav.signing.timestamp = stamp
