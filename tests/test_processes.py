@@ -1,0 +1,182 @@
+"""The two-process vehicle: the `sitl` launcher, `sitl physics`, `firmware-emul`, supervision,
+lockstep determinism across transports and speedups, and the sensor-link failsafe.
+
+Instances 20 and up keep these tests off the default ports of a vehicle a developer runs.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from firmware_emul.firmware import Firmware
+from firmware_emul.vehicle.modes import Mode
+from sitl.link.inprocess import InProcessLink
+from sitl.link.udp import UdpFirmwareLink, UdpPhysicsLink
+from sitl.physics_process import run_physics
+from sitl.world import WorldConfig
+
+SITL = [sys.executable, "-m", "sitl"]
+
+
+def start_vehicle(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([*SITL, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def read_ready(proc: subprocess.Popen, timeout: float = 30.0) -> str:
+    result: list[str] = []
+    reader = threading.Thread(target=lambda: result.append(proc.stdout.readline()), daemon=True)
+    reader.start()
+    reader.join(timeout)
+    assert result, "no READY line"
+    return result[0].strip()
+
+
+def children_of(pid: int) -> dict[str, int]:
+    """The launcher's children by role, from /proc (physics: `-m sitl physics`)."""
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmd = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) != pid:
+            continue
+        if b"physics" in cmd:
+            found["physics"] = int(entry.name)
+        elif b"firmware_emul" in cmd:
+            found["firmware"] = int(entry.name)
+    return found
+
+
+def test_ready_line_instance_ports_duration_and_logs(tmp_path):
+    proc = start_vehicle("--instance", "21", "--speedup", "max", "--duration", "2",
+                         "--log", str(tmp_path))
+    ready = read_ready(proc)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert ready == "READY sysid=22 udp=127.0.0.1:14550,127.0.0.1:14561 tcp=127.0.0.1:5970"
+    assert "READY" not in out  # exactly one READY line
+    truth = (tmp_path / "truth.csv").read_text().splitlines()
+    assert truth[0] == "t,x,y,z,vx,vy,vz,phi,theta,psi,wx,wy,wz,w1,w2,w3,w4"
+    assert len(truth) == 1 + 201  # t = 0 .. 2 s every 10 ms
+    assert (tmp_path / "flight.tlog").stat().st_size > 0
+
+
+@pytest.mark.parametrize("victim", ["physics", "firmware"])
+def test_killing_either_process_stops_the_other_and_names_it(victim):
+    proc = start_vehicle("--instance", "22" if victim == "physics" else "23")
+    read_ready(proc)
+    kids = children_of(proc.pid)
+    assert set(kids) == {"physics", "firmware"}
+    os.kill(kids[victim], signal.SIGKILL)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 1
+    assert f"the {victim} process was killed by signal SIGKILL" in err
+    for pid in kids.values():
+        assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(
+            f"/proc/{pid}/status").read_text()
+
+
+def test_sigterm_stops_both_cleanly():
+    proc = start_vehicle("--instance", "24")
+    read_ready(proc)
+    kids = children_of(proc.pid)
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=30)
+    assert proc.returncode == 0
+    time.sleep(0.2)
+    assert not any(Path(f"/proc/{pid}/cmdline").exists() and Path(
+        f"/proc/{pid}/cmdline").read_bytes() for pid in kids.values())
+
+
+def test_bad_flag_is_one_line_and_exit_2():
+    done = subprocess.run([*SITL, "--home", "95,16,60,0"], capture_output=True, text=True,
+                          timeout=30)
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and "95" in done.stderr
+
+
+class ScriptedFirmware:
+    """The real firmware, commanded at fixed frames (so the run is deterministic):
+    GUIDED + arm at frame 1500 (3 s), takeoff to 3 m."""
+
+    def __init__(self):
+        self.firmware = Firmware()
+
+    def handle(self, frame):
+        fw = self.firmware
+        if frame.frame == 1500:
+            assert fw.set_mode(Mode.GUIDED).ok and fw.arm().ok and fw.takeoff(3.0).ok
+        return fw.handle(frame)
+
+
+def run_over_udp(log_dir, speedup):
+    physics = UdpPhysicsLink(("127.0.0.1", 0))
+    scripted = ScriptedFirmware()
+    firmware = UdpFirmwareLink(physics.address)
+    errors = []
+
+    def serve():
+        try:
+            firmware.connect(10.0)
+            firmware.serve(scripted.handle, 5.0)
+        except Exception as exc:  # reported below: the test must see it
+            errors.append(exc)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    code = run_physics(WorldConfig(seed=11), physics, 8.0, log_dir, speedup)
+    thread.join(10)
+    firmware.close()
+    assert not errors
+    return code, scripted.firmware
+
+
+def test_lockstep_flight_is_byte_identical_across_transports_and_speedups(tmp_path):
+    scripted = ScriptedFirmware()
+    code = run_physics(WorldConfig(seed=11), InProcessLink(scripted), 8.0, tmp_path / "inproc")
+    assert code == 0
+    assert scripted.firmware.arming.armed
+    udp_code, udp_fw = run_over_udp(tmp_path / "udp", None)
+    paced_code, _ = run_over_udp(tmp_path / "paced", 8.0)
+    assert udp_code == paced_code == 0
+    reference = (tmp_path / "inproc" / "truth.csv").read_bytes()
+    assert (tmp_path / "udp" / "truth.csv").read_bytes() == reference
+    assert (tmp_path / "paced" / "truth.csv").read_bytes() == reference
+    last = reference.decode().splitlines()[-1].split(",")
+    assert float(last[3]) > 2.0  # it really took off: the comparison is of a flight
+
+
+def test_sensor_link_loss_lands_then_disarms():
+    """The physics stops sending: the firmware's own clock runs on (idle), the sensor-link
+    failsafe switches to LAND and then disarms."""
+    from firmware_emul.sim import InProcessSim
+
+    sim = InProcessSim()
+    fw = sim.firmware
+    sim.run_for(4.0)
+    assert fw.set_mode(Mode.GUIDED).ok and fw.arm().ok and fw.takeoff(4.0).ok
+    sim.run_for(6.0)
+    assert not fw.landed
+    fw.statustexts()
+    now = fw.now_us
+    fw.idle(now + 600_000)
+    assert fw.modes.mode == Mode.LAND
+    assert fw.arming.armed
+    fw.idle(now + 4_000_000)
+    assert not fw.arming.armed
+    texts = [t for _, t in fw.statustexts()]
+    assert any("sensor link lost; LAND" in t for t in texts)
+    assert any("Disarming" in t for t in texts)
