@@ -158,6 +158,7 @@ class World:
         self.disturbances = DisturbanceSchedule(c.impulses) if "disturbances" in on else None
         psi0 = -math.radians(c.home.heading_deg)  # compass heading (cw from N) -> NWU yaw
         self.state = self.model.initial_state(position=c.start_position, euler=(0.0, 0.0, psi0))
+        self.pose = self.model.pose(self.state)
         self.step_count = 0
         self.time_s = 0.0
         self.on_ground = self.ground is not None and c.start_position[2] <= 0.0
@@ -168,6 +169,8 @@ class World:
         self.density = RHO0_KGM3 * density_ratio(c.home.alt_msl_m) if self.atmosphere else RHO0_KGM3
         self.power = self.battery.state if self.battery else None
         self._specific_force_b: Vec3 = (0.0, 0.0, self.normal_force_n / c.quad.m)
+        start_air = isa(self._altitude_msl(c.start_position[2]))
+        self._air_temperature_c = start_air.temperature_k - 273.15
         self._imu_fifo: list[ImuSample] = []
         self._frame = 0
         self._pending: dict[str, object] = {}
@@ -213,62 +216,59 @@ class World:
         c = self.config
         quad = c.quad
         state = self.state
-        z = state[2]
         t = self.time_s
         thrust_scale = 1.0
         if self.atmosphere:
-            thrust_scale = density_ratio(self._altitude_msl(z))
+            thrust_scale = density_ratio(self._altitude_msl(state[2]))
             self.density = RHO0_KGM3 * thrust_scale
         force = ZERO3
         torque = ZERO3
         if self.drag is not None or self.wind is not None:
-            force, torque = self._aerodynamics(state, t)
+            force, torque = self._aerodynamics(t)
         if self.disturbances is not None:
             (fx, fy, fz), (tx, ty, tz) = self.disturbances.at(t)
             force = (force[0] + fx, force[1] + fy, force[2] + fz)
             torque = (torque[0] + tx, torque[1] + ty, torque[2] + tz)
-        self.state = self.model.step(state, speeds, dt, force, torque, thrust_scale)
-        thrust = quad.b * thrust_scale * (
-            speeds[0] ** 2 + speeds[1] ** 2 + speeds[2] ** 2 + speeds[3] ** 2
-        )
+        self.state = new = self.model.step(state, speeds, dt, force, torque, thrust_scale)
         self.normal_force_n = 0.0
-        if self.ground is not None and (self.on_ground or self.state[2] <= 0.0):
-            p, v, euler, omega = self.model.pose(self.state)
+        if self.ground is not None and (self.on_ground or new[2] <= 0.0):
+            thrust = quad.b * thrust_scale * (
+                speeds[0] ** 2 + speeds[1] ** 2 + speeds[2] ** 2 + speeds[3] ** 2
+            )
+            p, v, euler, omega = self.model.pose(new)
             contact = self.ground.resolve(p, v, euler, omega, thrust, quad.m, quad.g, dt)
             self.on_ground = contact.on_ground
             self.normal_force_n = contact.normal_force_n
-            self.state = self.model.from_pose(contact.p_ef, contact.v_ef, contact.euler,
-                                              contact.omega_b)
+            self.state = new = self.model.from_pose(contact.p_ef, contact.v_ef, contact.euler,
+                                                    contact.omega_b)
+        self.pose = pose = self.model.pose(new)
         if self.battery is not None:
             self.power = self.battery.step(speeds, self.density, dt)
         self.rotor_speeds = speeds
         if c.sensors:
-            self._specific_force_b = self._specific_force(speeds, force, torque, thrust_scale)
+            # What an accelerometer measures [m/s^2, BF]: the body's inertial acceleration
+            # minus gravity, a_b - g_b with a_b = dv/dt + Omega x v; dv/dt over the step is
+            # the RK4 average (and includes the ground's constraint). For the rigid-body
+            # variant this is (thrust + forces)/m; for the printed model it also carries the
+            # terms of eqs (43)-(44) that its kinematics turn into motion (E3), so the IMU
+            # agrees with the trajectory the GPS sees.
+            _, _, (phi, th, _), (wx, wy, wz) = pose
+            vx, vy, vz = new[3], new[4], new[5]
+            sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
+            g = quad.g
+            inv_dt = 1.0 / dt
+            self._specific_force_b = (
+                (vx - state[3]) * inv_dt + wy * vz - wz * vy - g * st,
+                (vy - state[4]) * inv_dt + wz * vx - wx * vz + g * sf * ct,
+                (vz - state[5]) * inv_dt + wx * vy - wy * vx + g * cf * ct,
+            )
         self.step_count += 1
         self.time_s += dt
 
-    def _specific_force(self, speeds, force: Vec3, torque: Vec3, thrust_scale: float) -> Vec3:
-        """What an accelerometer measures [m/s^2, BF]: the body's inertial acceleration minus
-        gravity, a_b - g_b with a_b = dv/dt + Omega x v, from the model's own right-hand side.
-        For the rigid-body variant this is (thrust + forces)/m; for the printed model it also
-        carries the terms of eqs (43)-(44) that its kinematics turn into motion (E3), so the
-        IMU agrees with the trajectory the GPS sees. The ground's support force is added."""
-        state = self.state
-        d = self.model.derivative(state, speeds, force, torque, thrust_scale)
-        _, _, (phi, th, _), (wx, wy, wz) = self.model.pose(state)
-        vx, vy, vz = state[3], state[4], state[5]
-        sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
-        g = self.config.quad.g
-        n = self.normal_force_n / self.config.quad.m
-        return (
-            d[3] + wy * vz - wz * vy - g * st - n * st,
-            d[4] + wz * vx - wx * vz + g * sf * ct + n * sf * ct,
-            d[5] + wx * vy - wy * vx + g * cf * ct + n * cf * ct,
-        )
-
-    def _aerodynamics(self, state, t: float) -> tuple[Vec3, Vec3]:
-        """Drag force and torque in BF from the air-relative velocity (wind included)."""
-        p, v_ef, euler, omega = self.model.pose(state)
+    def _aerodynamics(self, t: float) -> tuple[Vec3, Vec3]:
+        """Drag force and torque in BF from the air-relative velocity (wind included), at
+        the pose the step starts from."""
+        p, v_ef, euler, omega = self.pose
         air = ZERO3
         if self.wind is not None:
             last = self.air_nwu
@@ -303,14 +303,16 @@ class World:
         samples wait in the FIFO / pending slots until take_sensor_frame()."""
         t_us = self.t_us
         c = self.config
-        p, v_ef, euler, omega = self.model.pose(self.state)
-        air = isa(self._altitude_msl(p[2]))
-        air_c = air.temperature_k - 273.15
-        self._imu_fifo.append(self.imu.sample(t_us, self._specific_force_b, omega, air_c))
+        p, v_ef, euler, omega = self.pose
         due = self._due_us
         if t_us >= due["baro"]:
             due["baro"] += self.baro.period_us
-            self._pending["baro"] = self.baro.sample(t_us, air.pressure_pa, air_c)
+            air = isa(self._altitude_msl(p[2]))
+            self._air_temperature_c = air.temperature_k - 273.15
+            self._pending["baro"] = self.baro.sample(t_us, air.pressure_pa,
+                                                     self._air_temperature_c)
+        self._imu_fifo.append(self.imu.sample(t_us, self._specific_force_b, omega,
+                                              self._air_temperature_c))
         if t_us >= due["power"]:
             due["power"] += self.power_meter.period_us
             volts, amps = (self.power.voltage_v, self.power.current_a) if self.power else (
