@@ -1,0 +1,144 @@
+"""Real-time factor of the full stack: simulated seconds per wall second at --speedup max.
+
+    .venv/bin/python bench/rtf.py [--seconds 30] [--instance 40]
+
+Measures, in one run on this machine:
+  1. two processes over UDP (`sitl --speedup max`), a GCS connected over TCP that arms, takes
+     off to 5 m and receives every stream at 10 Hz; resident memory of both processes;
+  2. the same without a GCS (the vehicle idles on the ground, disarmed);
+  3. the in-process stack (InProcessSim: no sockets, no MAVLink), flying the same takeoff.
+Target (issue): at least 50x real time for (1); under 150 MB resident for both processes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+os.environ.setdefault("MAVLINK20", "1")
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+
+def rss_mb(pid: int) -> float:
+    """Resident set size of a process [MB] (0 if it is gone)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return 0.0
+
+
+def children(pid: int) -> list[int]:
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+def gcs(tcp_port: int, stop: threading.Event, counts: dict) -> None:
+    """A GCS: connect, request every stream at 10 Hz, arm, take off, then read everything."""
+    from pymavlink import mavutil
+
+    m = mavutil.mavlink_connection(f"tcp:127.0.0.1:{tcp_port}", source_system=255,
+                                   source_component=190)
+    m.wait_heartbeat(timeout=10)
+    m.mav.request_data_stream_send(m.target_system, 1, mavutil.mavlink.MAV_DATA_STREAM_ALL, 10, 1)
+    commands = [(176, (1, 4, 0, 0, 0, 0, 0)), (400, (1, 0, 0, 0, 0, 0, 0)),
+                (22, (0, 0, 0, 0, 0, 0, 5))]
+    for command, params in commands:
+        for _ in range(20):
+            m.mav.command_long_send(m.target_system, 1, command, 0, *params)
+            ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=1)
+            if ack is not None and ack.command == command and ack.result == 0:
+                break
+    while not stop.is_set():
+        msg = m.recv_match(blocking=True, timeout=0.2)
+        if msg is not None:
+            counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
+    m.close()
+
+
+def full_stack(seconds: float, instance: int, with_gcs: bool) -> dict:
+    cmd = [str(ROOT / ".venv/bin/sitl"), "--speedup", "max", "--duration", str(seconds),
+           "--instance", str(instance)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    ready = proc.stdout.readline()
+    t_ready = time.perf_counter()
+    if not ready.startswith("READY"):
+        raise SystemExit(f"bench: no READY line from {' '.join(cmd)}")
+    stop = threading.Event()
+    counts: dict = {}
+    thread = None
+    if with_gcs:
+        thread = threading.Thread(target=gcs, args=(5760 + 10 * instance, stop, counts),
+                                  daemon=True)
+        thread.start()
+    peak = 0.0
+    kids = children(proc.pid)
+    while proc.poll() is None:
+        peak = max(peak, sum(rss_mb(k) for k in kids))
+        time.sleep(0.05)
+    wall = time.perf_counter() - t_ready
+    stop.set()
+    if thread is not None:
+        thread.join(5)
+    return {"wall_s": wall, "rtf": seconds / wall, "rss_mb": peak,
+            "messages": sum(counts.values()), "exit": proc.returncode}
+
+
+def in_process(seconds: float) -> dict:
+    from firmware_emul.sim import InProcessSim
+    from firmware_emul.vehicle.modes import Mode
+
+    sim = InProcessSim()
+    fw = sim.firmware
+    t0 = time.perf_counter()
+    sim.run_for(3.0)
+    fw.set_mode(Mode.GUIDED)
+    fw.arm()
+    fw.takeoff(5.0)
+    sim.run_for(seconds - 3.0)
+    wall = time.perf_counter() - t0
+    return {"wall_s": wall, "rtf": seconds / wall, "altitude_m": sim.world.outputs()[2]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per run")
+    p.add_argument("--instance", type=int, default=40, help="instance number of the vehicle")
+    args = p.parse_args(argv)
+    print(f"machine: {os.cpu_count()} cores, {platform.python_implementation()} "
+          f"{platform.python_version()}, {platform.machine()}")
+    rows = []
+    r = full_stack(args.seconds, args.instance, True)
+    rows.append(("two processes, UDP link, GCS at 10 Hz, flying", r))
+    r2 = full_stack(args.seconds, args.instance + 1, False)
+    rows.append(("two processes, UDP link, no GCS, idle", r2))
+    r3 = in_process(args.seconds)
+    rows.append(("in-process (no sockets, no MAVLink), flying", r3))
+    print(f"{'run':<50} {'wall [s]':>9} {'x real time':>12} {'RSS [MB]':>9}")
+    for name, row in rows:
+        rss = f"{row['rss_mb']:.0f}" if "rss_mb" in row else "-"
+        print(f"{name:<50} {row['wall_s']:9.2f} {row['rtf']:12.1f} {rss:>9}")
+    print(f"GCS received {r['messages']} messages; target: >= 50x real time, < 150 MB")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
