@@ -16,10 +16,9 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-# The most useful thing the project does so far: fly the paper's model open loop on a
-# demonstration rotor-speed schedule and print where it went.
+# Start one vehicle on the default ports (Ctrl-C stops it).
 run: setup
-	$(PY) -m sitl demo
+	$(VENV)/bin/sitl
 
 lint: setup
 	$(PY) -m ruff check .
