@@ -5,6 +5,7 @@ handled message type (update never raises, no handler error, the vehicle never g
 from __future__ import annotations
 
 import math
+import socket
 import struct
 
 import pytest
@@ -89,7 +90,6 @@ def test_flood_is_bounded_and_survived() -> None:
     try:
         rig.connect()
         frame = _frame(mavlink2.MAVLink_param_request_read_message(1, 1, b"", 0))
-        import socket
         sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         for _ in range(2000):
             sender.sendto(frame, rig.link.local_address)
