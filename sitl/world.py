@@ -23,11 +23,12 @@ from sitl.battery import Battery, BatteryParams
 from sitl.disturbances import DisturbanceSchedule, Impulse
 from sitl.drag import BodyDrag, DragParams
 from sitl.dynamics import make_model
-from sitl.geodesy import DEFAULT_HOME, Home
+from sitl.frames import euler_paper_to_ned, nwu_to_ned, rates_paper_to_frd
+from sitl.geodesy import DEFAULT_HOME, Home, nwu_to_geodetic
 from sitl.ground import GroundContact, GroundParams
 from sitl.motors import MotorParams, Motors
 from sitl.params import PAPER, QuadParams
-from sitl.samples import ImuSample, SensorFrame
+from sitl.samples import ImuSample, SensorFrame, TruthSample
 from sitl.sensors import (
     BaroModel,
     BaroParams,
@@ -45,6 +46,9 @@ from sitl.wind import DiscreteGust, DrydenTurbulence, WindField, parse_turbulenc
 
 Vec3 = tuple[float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+#: Simulated time between two truth samples in the sensor frames (SIMSTATE) [us]: 10 Hz.
+TRUTH_PERIOD_US = 100_000
 
 #: What the world adds to the printed model, each switchable by name.
 ADDITIONS: dict[str, str] = {
@@ -174,7 +178,7 @@ class World:
         self._imu_fifo: list[ImuSample] = []
         self._frame = 0
         self._pending: dict[str, object] = {}
-        self._due_us = {"baro": 0, "power": 0, "gps": 0, "mag": 0}
+        self._due_us = {"baro": 0, "power": 0, "gps": 0, "mag": 0, "truth": 0}
         if c.sensors:
             noise = GaussianStream(np.random.default_rng(sensor_seed))
             self.imu = ImuModel(c.imu, noise)
@@ -324,6 +328,17 @@ class World:
         if t_us >= due["mag"]:
             due["mag"] += self.mag.period_us
             self._pending["mag"] = self.mag.sample(t_us, euler)
+        if t_us >= due["truth"]:
+            due["truth"] += TRUTH_PERIOD_US
+            self._pending["truth"] = self._truth_sample(t_us, p, v_ef, euler, omega)
+
+    def _truth_sample(self, t_us: int, p: Vec3, v_ef: Vec3, euler: Vec3, omega: Vec3
+                      ) -> TruthSample:
+        """The true state in MAVLink's frames, for SIMSTATE (no flight code reads it)."""
+        lat, lon, alt = nwu_to_geodetic(self.config.home, p)
+        roll, pitch, yaw = euler_paper_to_ned(*euler)
+        return TruthSample(t_us, roll, pitch, yaw, rates_paper_to_frd(*omega), lat, lon, alt,
+                           nwu_to_ned(v_ef))
 
     def take_sensor_frame(self) -> SensorFrame:
         """Everything measured since the previous frame: every IMU sample (oldest first) and
@@ -334,7 +349,7 @@ class World:
         frame = SensorFrame(
             self._frame + 1, self.t_us, imu,
             pending.pop("baro", None), pending.pop("power", None),
-            pending.pop("gps", None), pending.pop("mag", None),
+            pending.pop("gps", None), pending.pop("mag", None), pending.pop("truth", None),
         )
         self._frame += 1
         return frame

@@ -21,6 +21,7 @@ from sitl.samples import (
     MagSample,
     PowerSample,
     SensorFrame,
+    TruthSample,
 )
 
 any_float = st.floats(allow_nan=True, allow_infinity=True, width=64)
@@ -32,9 +33,11 @@ power = st.builds(PowerSample, t_us, any_float, any_float)
 gps = st.builds(GpsSample, t_us, any_float, any_float, any_float, vec3,
                 st.integers(0, 255), st.integers(0, 255), any_float, any_float, any_float)
 mag = st.builds(MagSample, t_us, vec3)
+truth = st.builds(TruthSample, t_us, any_float, any_float, any_float, vec3, any_float,
+                  any_float, any_float, vec3)
 frames = st.builds(
     SensorFrame, st.integers(0, 2**32 - 1), t_us, st.lists(imu_samples, max_size=8).map(tuple),
-    st.none() | baro, st.none() | power, st.none() | gps, st.none() | mag,
+    st.none() | baro, st.none() | power, st.none() | gps, st.none() | mag, st.none() | truth,
 )
 actuators = st.builds(ActuatorFrame, st.integers(0, 2**32 - 1),
                       st.tuples(any_float, any_float, any_float, any_float), st.booleans())
@@ -76,7 +79,8 @@ def test_sensor_frames_round_trip_bit_for_bit(frame: SensorFrame) -> None:
     expected = (codec.HEADER_SIZE + codec.SENSORS_BASE_SIZE
                 + codec.IMU_SAMPLE_SIZE * len(frame.imu)
                 + 24 * (frame.baro is not None) + 24 * (frame.power is not None)
-                + 82 * (frame.gps is not None) + 32 * (frame.mag is not None))
+                + 82 * (frame.gps is not None) + 32 * (frame.mag is not None)
+                + 104 * (frame.truth is not None))
     assert len(data) == expected
 
 

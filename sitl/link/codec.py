@@ -30,6 +30,7 @@ from sitl.samples import (
     MagSample,
     PowerSample,
     SensorFrame,
+    TruthSample,
 )
 
 #: Protocol version this codec speaks (header byte 4).
@@ -57,7 +58,8 @@ HAS_BARO = 0x01
 HAS_POWER = 0x02
 HAS_GPS = 0x04
 HAS_MAG = 0x08
-_KNOWN_PRESENCE = HAS_BARO | HAS_POWER | HAS_GPS | HAS_MAG
+HAS_TRUTH = 0x10
+_KNOWN_PRESENCE = HAS_BARO | HAS_POWER | HAS_GPS | HAS_MAG | HAS_TRUTH
 
 MAX_IMU_SAMPLES = 255  #: n_imu is one byte
 MAX_TEXT_BYTES = 255  #: names and reasons: one length byte, UTF-8, truncated to fit
@@ -72,6 +74,7 @@ _BARO = struct.Struct("<q2d")  # t_us, pressure, temperature
 _POWER = struct.Struct("<q2d")  # t_us, voltage, current
 _GPS = struct.Struct("<q9dBB")  # t_us, lat, lon, alt, vel NED, h/v/s acc, fix, sats
 _MAG = struct.Struct("<q3d")  # t_us, field xyz
+_TRUTH = struct.Struct("<q12d")  # t_us, roll, pitch, yaw, p, q, r, lat, lon, alt, vel NED
 _ACTUATORS = struct.Struct("<4dB")  # motors 1..4, armed
 _HELLO = struct.Struct("<HQII4dB")  # instance, seed, dt_us, exchange_us, home x4, sysid
 _ACCEPTED = struct.Struct("<B")
@@ -83,7 +86,7 @@ IMU_SAMPLE_SIZE = _IMU.size
 ACTUATORS_SIZE = _ACTUATORS.size
 HELLO_SIZE = _HELLO.size
 _SLOW_SIZES = ((HAS_BARO, _BARO.size), (HAS_POWER, _POWER.size), (HAS_GPS, _GPS.size),
-               (HAS_MAG, _MAG.size))
+               (HAS_MAG, _MAG.size), (HAS_TRUTH, _TRUTH.size))
 
 
 # --- errors --------------------------------------------------------------------------------
@@ -261,6 +264,11 @@ def encode_sensors(frame: SensorFrame, flags: int = 0) -> bytes:
             m = frame.mag.field_gauss
             presence |= HAS_MAG
             slow.append(_MAG.pack(frame.mag.t_us, m[0], m[1], m[2]))
+        if frame.truth is not None:
+            tr = frame.truth
+            presence |= HAS_TRUTH
+            slow.append(_TRUTH.pack(tr.t_us, tr.roll, tr.pitch, tr.yaw, *tr.rates_frd,
+                                    tr.lat_deg, tr.lon_deg, tr.alt_msl_m, *tr.vel_ned))
         parts.append(_PRESENCE.pack(presence))
     except struct.error as error:
         raise ValueError(f"SENSORS frame {frame.frame}: a field does not fit: {error}") from None
@@ -406,7 +414,12 @@ def _decode_sensors(data: bytes, frame: int) -> SensorFrame:
     if presence & HAS_MAG:
         ts, mx, my, mz = _MAG.unpack_from(data, o)
         mag = MagSample(ts, (mx, my, mz))
-    return SensorFrame(frame, t_us, tuple(samples), baro, power, gps, mag)
+        o += _MAG.size
+    truth = None
+    if presence & HAS_TRUTH:
+        ts, roll, pitch, yaw, p, q, r, lat, lon, alt, vn, ve, vd = _TRUTH.unpack_from(data, o)
+        truth = TruthSample(ts, roll, pitch, yaw, (p, q, r), lat, lon, alt, (vn, ve, vd))
+    return SensorFrame(frame, t_us, tuple(samples), baro, power, gps, mag, truth)
 
 
 def _decode_actuators(data: bytes, frame: int) -> ActuatorFrame:
