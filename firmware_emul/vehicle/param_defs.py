@@ -163,6 +163,14 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _f("FRAME_DRAG_K", 0.001, 1e-7, 1, "N m s^2", "ours: rotor drag-torque coefficient (paper d)"),
     _f("FRAME_WMAX", 35.0, 1, 10000, "rad/s", "ours: rotor speed at full command"),
     _f("FRAME_MOT_TC", 0.04, 0, 1, "s", "ours: motor first-order lag time constant"),
+    # --- geofence ------------------------------------------------------------------------
+    _i("FENCE_ENABLE", 0, 0, 1, "", "Geofence: 0 off, 1 on"),
+    _i("FENCE_TYPE", 3, 0, 7, "", "Fence kinds, bitmask: 1 max altitude, 2 circle, 4 polygons"),
+    _i("FENCE_ACTION", 1, 0, 5, "",
+       "Breach action: 0 report only, 1 RTL or LAND, 2 LAND (3-5 as 1 or 2 here)"),
+    _f("FENCE_ALT_MAX", 100, 10, 1000, "m", "Maximum altitude above home"),
+    _f("FENCE_RADIUS", 300, 30, 10000, "m", "Circular fence radius around home"),
+    _f("FENCE_MARGIN", 2, 1, 10, "m", "Distance inside the fence at which a breach clears"),
     # --- attitude estimator and compass -------------------------------------------------
     _f("AHRS_RP_P", 0.3, 0.05, 1, "1/s", "Attitude estimator roll/pitch correction gain"),
     _f("AHRS_YAW_P", 0.3, 0.05, 1, "1/s", "Attitude estimator heading correction gain"),
