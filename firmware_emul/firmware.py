@@ -64,6 +64,10 @@ MAV_SEVERITY_WARNING = 4
 MAV_SEVERITY_NOTICE = 5
 MAV_SEVERITY_INFO = 6
 
+#: Modes whose vertical demand is a climb rate (their altitude target follows the vehicle
+#: while it sits on the ground).
+CLIMB_RATE_MODES = (Mode.STABILIZE, Mode.ALT_HOLD, Mode.LOITER, Mode.GUIDED_NOGPS)
+
 #: A pilot input (RC override / MANUAL_CONTROL) older than this is dropped [us].
 PILOT_INPUT_TIMEOUT_US = 1_000_000
 
@@ -80,6 +84,12 @@ def _paper_gain_overrides(values: Mapping[str, float]) -> dict[str, float]:
             if name in values:
                 out[f"pap_{axis.lower()}_{term.lower()}"] = float(values[name])
     return out
+
+
+def _leash(speed: float, posz_p: float) -> float:
+    """The altitude error [m] at which PSC_POSZ_P [1/s] asks for ``speed`` [m/s] (infinite
+    for a zero gain)."""
+    return speed / posz_p if posz_p > 0.0 else math.inf
 
 
 class Firmware:
@@ -131,8 +141,6 @@ class Firmware:
         self.stale_frames = 0
         self.truth = None
         self.home: tuple[float, float, float] | None = None
-        self._last_fix = None
-        self._gps_accel = (0.0, 0.0, 0.0)
         self.origin: tuple[float, float, float] | None = None
         self.battery_voltage = 0.0
         self.battery_current = 0.0
@@ -204,6 +212,8 @@ class Firmware:
             land_speed_high=float(v["LAND_SPEED_HIGH"]) / 100.0,
             land_alt_low=p.as_float("LAND_ALT_LOW") / 100.0,
             pilot_yaw_rate=math.radians(p.as_float("ATC_RATE_Y_MAX") or 90.0),
+            alt_leash_up=_leash(float(v["PILOT_SPEED_UP"]) / 100.0, p.as_float("PSC_POSZ_P")),
+            alt_leash_down=_leash(float(v["PILOT_SPEED_DN"]) / 100.0, p.as_float("PSC_POSZ_P")),
             hover_thrust=self.airframe.hover_thrust,
             max_thrust=self.airframe.max_thrust,
             takeoff_alt=p.as_float("PILOT_TKOFF_ALT") / 100.0,
@@ -281,6 +291,9 @@ class Firmware:
             self.altitude_ctl.reset()
             self.thrust_demand = 0.0
             self.nav.target_yaw = att.yaw
+            if self.modes.mode in CLIMB_RATE_MODES or self.nav.attitude_target is not None:
+                # a climb-rate demand starts from where the vehicle sits
+                self.nav.target_alt = nav.altitude
             return
         sp = self.nav.setpoint(self.modes.mode, nav, self._pilot_input())
         dt = self.fast_period_us * 1e-6
@@ -291,7 +304,7 @@ class Firmware:
         elif sp.altitude is not None:
             thrust = self.altitude_ctl.update(sp.altitude, alt_est.altitude, alt_est.climb_rate,
                                               accel_up, att.roll, att.pitch, dt,
-                                              self.thrust_limited).thrust
+                                              self.thrust_limited, sp.climb or 0.0).thrust
         else:
             thrust = self.altitude_ctl.update_climb(sp.climb or 0.0, alt_est.climb_rate,
                                                     accel_up, att.roll, att.pitch, dt,
@@ -364,18 +377,8 @@ class Firmware:
                 self._set_home_here(fix)
             self._text(MAV_SEVERITY_INFO, "EKF3 IMU0 origin set")
         self.position.update_gps(fix)
-        last = self._last_fix
-        if last is not None and fix.t_us > last.t_us:
-            # The vehicle's acceleration from GPS velocity, low-passed (0.5 s), for the
-            # attitude estimator's accelerometer correction.
-            dt = (fix.t_us - last.t_us) * 1e-6
-            k = dt / (0.5 + dt)
-            a = self._gps_accel
-            self._gps_accel = tuple(
-                a[i] + k * ((fix.vel_ned[i] - last.vel_ned[i]) / dt - a[i]) for i in range(3)
-            )
-            self.ahrs.set_reference_accel(self._gps_accel)
-        self._last_fix = fix
+        if self.position.usable(fix):
+            self.ahrs.update_gps_velocity(fix.t_us, fix.vel_ned)
 
     def _set_home_here(self, fix=None) -> None:
         fix = fix or self.sensors.gps.latest()

@@ -134,6 +134,57 @@ def test_accel_gate_ignores_hard_acceleration():
     assert abs(f.estimate().roll) < 1e-9
 
 
+def accelerating_flight(seconds, accel_east, seed, with_gps):
+    """A level vehicle accelerating east at ``accel_east`` [m/s^2] with a 1 s ramp (a banked,
+    constant-altitude push seen by a strapdown IMU: the specific force tilts, the attitude does
+    not); GPS velocity at 5 Hz with 0.05 m/s noise. Returns the worst roll error [deg] over the
+    last 2 s and the filter."""
+    rng = np.random.default_rng(seed)
+    f = MahonyFilter(AttitudeFilterGains(compass_use=False))
+    f.update_imu(ImuSample(0, (0.0, 0.0, 0.0), (0.0, 0.0, -G), 30.0))
+    v_east = 0.0
+    worst = 0.0
+    for k in range(1, int(seconds * 1000)):
+        t = k * 1e-3
+        a = accel_east * min(1.0, max(0.0, t - 5.0))  # still for 5 s, then the push
+        v_east += a * 1e-3
+        noise = rng.normal(0.0, 0.03, 3)
+        f.update_imu(ImuSample(1000 * k, (0.0, 0.0, 0.0),
+                               (float(noise[0]), float(a + noise[1]), float(-G + noise[2])),
+                               30.0))
+        if with_gps and k % 200 == 0:
+            vn, ve, vd = rng.normal(0.0, 0.05, 3)
+            f.update_gps_velocity(1000 * k, (float(vn), float(v_east + ve), float(vd)))
+        if t > seconds - 2.0:
+            worst = max(worst, math.degrees(abs(f.estimate().roll)))
+    return worst, f
+
+
+def test_gps_velocity_reference_is_not_fooled_by_acceleration():
+    # 2.6 m/s^2 east for 12 s: a 15 deg bank's worth. With gravity alone the estimate leans
+    # towards the specific force (the filter cannot tell a push from a tilt); with the GPS
+    # velocity it stays level.
+    worst_gravity, f_gravity = accelerating_flight(18.0, 2.6, seed=5, with_gps=False)
+    worst_gps, f_gps = accelerating_flight(18.0, 2.6, seed=5, with_gps=True)
+    print(f"roll error, gravity reference {worst_gravity:.2f} deg, GPS velocity {worst_gps:.2f}")
+    assert not f_gravity.velocity_aided and f_gps.velocity_aided
+    assert worst_gravity > 5.0
+    assert worst_gps < 0.5
+
+
+def test_gps_velocity_times_out_to_gravity():
+    f = MahonyFilter(AttitudeFilterGains(compass_use=False, align_time_s=0.0))
+    f.update_imu(ImuSample(0, (0.0, 0.0, 0.0), (0.0, 0.0, -G), 30.0))
+    f.update_imu(ImuSample(1000, (0.0, 0.0, 0.0), (0.0, 0.0, -G), 30.0))
+    f.update_gps_velocity(1000, (0.0, 0.0, 0.0))
+    assert f.velocity_aided
+    for k in range(2, 600):
+        f.update_imu(ImuSample(1000 * k, (0.0, 0.0, 0.0), (0.0, 0.0, -G), 30.0))
+    assert not f.velocity_aided  # 0.5 s without a fix
+    with pytest.raises(ValueError, match="GPS velocity"):
+        f.update_gps_velocity(700_000, (float("nan"), 0.0, 0.0))
+
+
 def test_bad_samples_rejected():
     f = MahonyFilter()
     with pytest.raises(ValueError, match="IMU"):

@@ -1,21 +1,41 @@
 """Attitude estimation: a Mahony complementary filter, as the paper describes the robot's IMU
 (section 2: "gyroscopes are used to determine the orientation ... the accelerometers are used
-to reset the gyro drift").
+to reset the gyro drift"), aided by the GPS velocity when there is one.
 
-State: the unit quaternion q = (w, x, y, z) rotating FRD body vectors into NED, and the gyro
-bias estimate b [rad/s, FRD]. Every IMU sample (gyro w_m, specific force f):
+State: the unit quaternion q = (w, x, y, z) rotating FRD body vectors into NED, the gyro
+bias estimate b [rad/s, FRD] and, with GPS, an inertial velocity v [m/s, NED]. Every IMU
+sample (gyro w_m, specific force f, f_hat = f / |f|):
 
-    v      = -f / |f|                       measured "down" in body axes
+    without GPS velocity (gravity reference; before the first fix, or after a timeout):
+    v_m    = -f_hat                         measured "down" in body axes
     v_est  = R(q)^T (0, 0, 1)               estimated "down"
-    e_acc  = k_acc (v x v_est)              tilt error; k_acc = 1 - ||f| - g| / (gate g),
+    e_acc  = k_acc (v_m x v_est)            tilt error; k_acc = 1 - ||f| - g| / (gate g),
                                             clamped to [0, 1] (no correction while
                                             accelerating hard)
+    w_acc  = Kp e_acc,  b_dot = -Ki e_acc
+
+    with GPS velocity (velocity reference, as ArduPilot's DCM uses GPS velocity):
+    v     += (R(q) f + (0, 0, g)) dt        inertial velocity from the accelerometer
+    at each fix:  dv = v_gps - v,  v += (1 - exp(-Kv T)) dv   (T: time since last fix)
+    e_vel  = (f_hat x R(q)^T dv) / g        tilt error seen through the velocity innovation
+    w_acc  = Kt e_vel,  b_dot = -Kb e_vel   (dv held until the next fix)
+
     e_mag  = wrap(D - azimuth(R(q) m)) v_est   heading error from the tilt-compensated
                                             magnetometer m (declination D), about the earth
                                             down axis expressed in body axes
-    omega  = w_m - b + Kp e_acc + Kp_yaw e_mag
-    b     <- clamp(b - Ki (e_acc + e_mag) dt, +-bias_max)
+    omega  = w_m - b + w_acc + Kp_yaw e_mag
+    b     <- clamp(b + b_dot dt - Ki e_mag dt, +-bias_max)
     q     <- q * exp(omega dt / 2)          exact rotation over the sample interval
+
+The gravity reference is blind to a sustained acceleration (a banked, accelerating vehicle
+reads its specific force along body z and the estimate creeps towards level); the velocity
+reference compares the accelerometer with the GPS over the same interval and is not: a tilt
+error phi makes the integrated velocity run away at g phi, which the loop removes. The
+velocity loop is third order, s^3 + Kv s^2 + Kt s + Kb, with the defaults' three poles at
+-0.4 1/s (Kv = 1.2 [1/s], Kt = 0.48 [1/s^2], Kb = 0.064 [1/s^3]): slow enough that the GPS
+velocity noise (0.05 m/s at 5 Hz) moves the tilt by about 0.1 deg, fast enough to settle
+within seconds. What it cannot see is a horizontal accelerometer bias b, which is
+indistinguishable from a tilt b / g (0.1 deg for 0.02 m/s^2).
 
 Initial alignment (the first IMU sample): roll and pitch from the accelerometer, yaw from the
 tilt-compensated magnetometer when a mag sample has arrived (else at the first one).
@@ -48,6 +68,12 @@ class AttitudeFilterGains:
         bias_max: gyro-bias estimate limit per axis [rad/s] (default 0.1)
         accel_gate: accelerometer correction fades to zero when ||f| - g| reaches this
             fraction of g (default 0.2)
+        gps_vel_p: velocity-reference loop: velocity correction Kv [1/s] (default 1.2)
+        gps_tilt_p: velocity-reference loop: tilt correction Kt [1/s^2] (default 0.48)
+        gps_bias_i: velocity-reference loop: gyro-bias gain Kb [1/s^3] (default 0.064)
+        gps_timeout_s: a GPS velocity older than this is not used; the filter falls back
+            to the gravity reference [s] (default 0.5)
+        gps_use: use the GPS velocity when there is one (default True)
         compass_dec: magnetic declination D [rad] (COMPASS_DEC) (default 0)
         compass_use: use the magnetometer for heading (COMPASS_USE) (default True)
         mag_timeout_s: a mag sample older than this is not used [s] (default 0.5)
@@ -64,6 +90,11 @@ class AttitudeFilterGains:
     align_time_s: float = 2.0
     bias_max: float = 0.1
     accel_gate: float = 0.2
+    gps_vel_p: float = 1.2
+    gps_tilt_p: float = 0.48
+    gps_bias_i: float = 0.064
+    gps_timeout_s: float = 0.5
+    gps_use: bool = True
     compass_dec: float = ap(0.0, "COMPASS_DEC")
     compass_use: bool = True
     mag_timeout_s: float = 0.5
@@ -122,7 +153,9 @@ class MahonyFilter:
         self._bias: Vec3 = (0.0, 0.0, 0.0)
         self._rates: Vec3 = (0.0, 0.0, 0.0)
         self._accel_ned: Vec3 = (0.0, 0.0, 0.0)
-        self._reference_accel: Vec3 = (0.0, 0.0, 0.0)
+        self._vel: Vec3 | None = None  # inertial velocity [m/s, NED], with GPS only
+        self._dv: Vec3 = (0.0, 0.0, 0.0)  # GPS velocity innovation held until the next fix
+        self._t_gps_us = 0
         self._t_us = 0
         self._t_align_us = 0
         self._mag: Vec3 | None = None
@@ -150,14 +183,30 @@ class MahonyFilter:
         if self.aligned and not self.heading_aligned and self.gains.compass_use:
             self._align_heading()
 
-    def set_reference_accel(self, accel_ned: Vec3) -> None:
-        """The vehicle's own acceleration [m/s^2, NED] from an independent source (GPS
-        velocity): the accelerometer correction then compares the measured specific force
-        with g - a instead of g, so a sustained acceleration does not pull the tilt estimate
-        towards level (as ArduPilot's DCM uses GPS velocity). Zero when there is no source."""
-        if not all(math.isfinite(c) for c in accel_ned):
-            raise ValueError(f"reference acceleration must be finite, got {accel_ned!r}")
-        self._reference_accel = (float(accel_ned[0]), float(accel_ned[1]), float(accel_ned[2]))
+    def update_gps_velocity(self, t_us: int, vel_ned: Vec3) -> None:
+        """A GPS velocity [m/s, NED] at ``t_us`` [us]: the tilt is then corrected against it
+        (the velocity reference of the module docstring). The first one, or the first after
+        a timeout, starts the inertial velocity at it."""
+        if not all(math.isfinite(c) for c in vel_ned):
+            raise ValueError(f"GPS velocity must be finite, got {vel_ned!r}")
+        g = self.gains
+        if not g.gps_use or not self.aligned:
+            return
+        vn, ve, vd = float(vel_ned[0]), float(vel_ned[1]), float(vel_ned[2])
+        if self._vel is None or not self._gps_fresh() or self._aligning():
+            self._vel = (vn, ve, vd)
+            self._dv = (0.0, 0.0, 0.0)
+        else:
+            dt = (t_us - self._t_gps_us) * 1e-6
+            if dt <= 0.0:
+                raise ValueError(f"GPS velocity time must increase: {t_us} after "
+                                 f"{self._t_gps_us}")
+            pn, pe, pd = self._vel
+            dn, de, dd = vn - pn, ve - pe, vd - pd
+            k = 1.0 - math.exp(-g.gps_vel_p * dt)
+            self._vel = (pn + k * dn, pe + k * de, pd + k * dd)
+            self._dv = (dn, de, dd)
+        self._t_gps_us = t_us
 
     def update_imu(self, sample: ImuSample) -> None:
         """One IMU sample: gyro [rad/s, FRD], specific force [m/s^2, FRD]."""
@@ -179,33 +228,44 @@ class MahonyFilter:
         kp_yaw = g.kp_align if aligning else g.ahrs_yaw_p
 
         w, x, y, z = self._q
-        # The expected direction of -f in body axes: R^T (g e_down - a_ref) normalised; with no
-        # reference acceleration, the third row of R (body -> NED), "down".
-        an, ae, ad = self._reference_accel
-        rn, re, rd = -an, -ae, g.gravity - ad
-        rnorm = math.sqrt(rn * rn + re * re + rd * rd)
-        rn, re, rd = rn / rnorm, re / rnorm, rd / rnorm
-        dx = (1.0 - 2.0 * (y * y + z * z)) * rn + 2.0 * (x * y + w * z) * re + 2.0 * (
-            x * z - w * y) * rd
-        dy = 2.0 * (x * y - w * z) * rn + (1.0 - 2.0 * (x * x + z * z)) * re + 2.0 * (
-            y * z + w * x) * rd
-        dz = 2.0 * (x * z + w * y) * rn + 2.0 * (y * z - w * x) * re + (
-            1.0 - 2.0 * (x * x + y * y)) * rd
-
-        ex = ey = ez = 0.0
         f_norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-        weight = 0.0
-        if f_norm > 0.0:
-            weight = 1.0 - abs(f_norm - rnorm) / (g.accel_gate * g.gravity)
-        if weight > 0.0:
-            weight = min(1.0, weight)
-            vx, vy, vz = -fx / f_norm, -fy / f_norm, -fz / f_norm  # measured down
-            ex = weight * (vy * dz - vz * dy)  # v x v_est
-            ey = weight * (vz * dx - vx * dz)
-            ez = weight * (vx * dy - vy * dx)
-            tilt = math.asin(min(1.0, math.sqrt(ex * ex + ey * ey + ez * ez) / weight))
+        ex = ey = ez = 0.0  # tilt error [rad, body]
+        aided = not aligning and self._gps_fresh()
+        if aided:
+            # Velocity reference: e_vel = (f_hat x R^T dv) / g, R^T dv as the rows of R.
+            kt, kb = g.gps_tilt_p, g.gps_bias_i
+            dn, de, dd = self._dv
+            bx_ = (1.0 - 2.0 * (y * y + z * z)) * dn + 2.0 * (x * y + w * z) * de + 2.0 * (
+                x * z - w * y) * dd
+            by_ = 2.0 * (x * y - w * z) * dn + (1.0 - 2.0 * (x * x + z * z)) * de + 2.0 * (
+                y * z + w * x) * dd
+            bz_ = 2.0 * (x * z + w * y) * dn + 2.0 * (y * z - w * x) * de + (
+                1.0 - 2.0 * (x * x + y * y)) * dd
+            if f_norm > 0.0:
+                k = 1.0 / (f_norm * g.gravity)
+                ex = k * (fy * bz_ - fz * by_)
+                ey = k * (fz * bx_ - fx * bz_)
+                ez = k * (fx * by_ - fy * bx_)
+            # a tilt error phi leaves a velocity innovation of about g phi / Kv
+            tilt = min(math.pi, g.gps_vel_p * math.sqrt(ex * ex + ey * ey + ez * ez))
         else:
-            tilt = self._tilt_err
+            # Gravity reference: the expected down in body axes is the third row of R.
+            kt, kb = kp, g.ki
+            dx = 2.0 * (x * z - w * y)
+            dy = 2.0 * (y * z + w * x)
+            dz = 1.0 - 2.0 * (x * x + y * y)
+            weight = 0.0
+            if f_norm > 0.0:
+                weight = 1.0 - abs(f_norm - g.gravity) / (g.accel_gate * g.gravity)
+            if weight > 0.0:
+                weight = min(1.0, weight)
+                vx, vy, vz = -fx / f_norm, -fy / f_norm, -fz / f_norm  # measured down
+                ex = weight * (vy * dz - vz * dy)  # v x v_est
+                ey = weight * (vz * dx - vx * dz)
+                ez = weight * (vx * dy - vy * dx)
+                tilt = math.asin(min(1.0, math.sqrt(ex * ex + ey * ey + ez * ez) / weight))
+            else:
+                tilt = self._tilt_err
 
         mx_ = my_ = mz_ = 0.0
         yaw_err = 0.0
@@ -222,21 +282,30 @@ class MahonyFilter:
         self._yaw_err = abs(yaw_err) if math.isinf(self._yaw_err) else self._yaw_err + a * (
             abs(yaw_err) - self._yaw_err)
 
-        bmax, ki = g.bias_max, g.ki * dt
+        bmax, kb, ki = g.bias_max, kb * dt, g.ki * dt
         bx, by, bz = self._bias
-        bx = max(-bmax, min(bmax, bx - ki * (ex + mx_)))
-        by = max(-bmax, min(bmax, by - ki * (ey + my_)))
-        bz = max(-bmax, min(bmax, bz - ki * (ez + mz_)))
+        bx = max(-bmax, min(bmax, bx - kb * ex - ki * mx_))
+        by = max(-bmax, min(bmax, by - kb * ey - ki * my_))
+        bz = max(-bmax, min(bmax, bz - kb * ez - ki * mz_))
         self._bias = (bx, by, bz)
         p, q, r = gx - bx, gy - by, gz - bz
         self._rates = (p, q, r)
-        ox = p + kp * ex + kp_yaw * mx_
-        oy = q + kp * ey + kp_yaw * my_
-        oz = r + kp * ez + kp_yaw * mz_
+        ox = p + kt * ex + kp_yaw * mx_
+        oy = q + kt * ey + kp_yaw * my_
+        oz = r + kt * ez + kp_yaw * mz_
         self._q = _rotate(self._q, ox * dt, oy * dt, oz * dt)
-        self._accel_ned = _accel_ned(self._q, fx, fy, fz, g.gravity)
+        an, ae, ad = _accel_ned(self._q, fx, fy, fz, g.gravity)
+        self._accel_ned = (an, ae, ad)
+        if self._vel is not None and self._gps_fresh():
+            vn, ve, vd = self._vel
+            self._vel = (vn + an * dt, ve + ae * dt, vd + ad * dt)
 
     # -- output -----------------------------------------------------------------------------
+
+    @property
+    def velocity_aided(self) -> bool:
+        """Whether the tilt is corrected against the GPS velocity (else against gravity)."""
+        return not self._aligning() and self._gps_fresh()
 
     @property
     def converged(self) -> bool:
@@ -258,6 +327,13 @@ class MahonyFilter:
                                 self._bias, self._accel_ned, self.converged)
 
     # -- internals --------------------------------------------------------------------------
+
+    def _aligning(self) -> bool:
+        return self._t_us - self._t_align_us < self.gains.align_time_s * 1e6
+
+    def _gps_fresh(self) -> bool:
+        return (self._vel is not None
+                and self._t_us - self._t_gps_us <= self.gains.gps_timeout_s * 1e6)
 
     def _mag_fresh(self) -> bool:
         return (self.gains.compass_use and self._mag is not None and self.heading_aligned
