@@ -37,7 +37,9 @@ ATTITUDE_TARGET_TIMEOUT_US = 3_000_000
 @dataclass(frozen=True, slots=True)
 class Setpoint:
     """One tick's demand: attitude [rad, NED] with a yaw-rate feed-forward [rad/s], and one
-    vertical demand: ``thrust`` [N] (direct), else ``climb`` [m/s up], else ``altitude`` [m]."""
+    vertical demand: ``thrust`` [N] (direct), else ``altitude`` [m] (with ``climb`` [m/s up]
+    as its feed-forward: the rate at which the altitude target moves), else ``climb``
+    alone (a climb rate with no altitude held: the landing descent)."""
 
     roll: float
     pitch: float
@@ -79,7 +81,9 @@ class PilotInput:
 @dataclass(frozen=True, slots=True)
 class NavLimits:
     """Limits from the parameters: ANGLE_MAX [rad], speeds [m/s], radius [m], RTL altitude [m],
-    pilot yaw rate [rad/s], hover thrust and maximum thrust [N]."""
+    pilot yaw rate [rad/s], how far a climb-rate mode's altitude target may lead the altitude
+    above and below [m] (the error that saturates the climb rate: PILOT_SPEED_UP/DN over
+    PSC_POSZ_P), hover thrust and maximum thrust [N]."""
 
     angle_max: float
     wpnav_speed: float
@@ -91,6 +95,8 @@ class NavLimits:
     land_speed_high: float
     land_alt_low: float
     pilot_yaw_rate: float
+    alt_leash_up: float
+    alt_leash_down: float
     hover_thrust: float
     max_thrust: float
     takeoff_alt: float
@@ -199,23 +205,26 @@ class Navigator:
             return Setpoint(*self._stick_attitude(pilot), self._pilot_yaw(pilot),
                             thrust=self._throttle_curve(pilot.throttle))
         if mode == Mode.ALT_HOLD:
-            return Setpoint(*self._stick_attitude(pilot), self._pilot_yaw(pilot),
-                            climb=self._stick_climb(pilot.throttle))
+            climb = self._stick_climb(pilot.throttle)
+            return Setpoint(*self._stick_attitude(pilot), self._pilot_yaw(pilot), climb=climb,
+                            altitude=self._climb_altitude(climb, nav))
         if mode == Mode.LOITER:
-            return Setpoint(*self.lean, self.target_yaw, self._pilot_yaw(pilot),
-                            climb=self._stick_climb(pilot.throttle))
+            climb = self._stick_climb(pilot.throttle)
+            return Setpoint(*self.lean, self.target_yaw, self._pilot_yaw(pilot), climb=climb,
+                            altitude=self._climb_altitude(climb, nav))
         if mode in (Mode.GUIDED, Mode.GUIDED_NOGPS):
             att = self.attitude_target
             if att is not None and nav.t_us - self.attitude_target_us <= (
                     ATTITUDE_TARGET_TIMEOUT_US):
                 roll, pitch, yaw, yaw_rate, climb = att
+                altitude = self._climb_altitude(climb, nav)
                 if yaw_rate is not None:
                     return Setpoint(roll, pitch, self._advance_yaw(yaw_rate), yaw_rate,
-                                    climb=climb)
+                                    climb=climb, altitude=altitude)
                 self.target_yaw = yaw
-                return Setpoint(roll, pitch, yaw, climb=climb)
+                return Setpoint(roll, pitch, yaw, climb=climb, altitude=altitude)
             if mode == Mode.GUIDED_NOGPS:
-                return Setpoint(0.0, 0.0, self.target_yaw, climb=0.0)
+                return replace(self._hold(nav), roll=0.0, pitch=0.0)
             return self._hold(nav)
         if mode == Mode.LAND:
             return self._land(nav)
@@ -261,6 +270,19 @@ class Navigator:
         if throttle < 0.5 - dz:
             return (throttle - 0.5 + dz) / (0.5 - dz) * lim.speed_down
         return 0.0
+
+    def _climb_altitude(self, climb: float, nav: NavState) -> float:
+        """The altitude target of a climb-rate demand [m]: moved at ``climb`` [m/s] every
+        fast-loop tick and kept within the leash of the altitude, so a centred stick holds
+        the altitude (not merely a zero climb rate, which lets it wander with the climb-rate
+        estimate) and a vehicle that cannot follow does not wind the target away."""
+        lim = self.limits
+        target = (self.target_alt if self.target_alt is not None else nav.altitude) + (
+            climb * self.fast_dt)
+        target = max(nav.altitude - lim.alt_leash_down,
+                     min(nav.altitude + lim.alt_leash_up, target))
+        self.target_alt = target
+        return target
 
     def _hold(self, nav: NavState) -> Setpoint:
         """Fly to / hold the position and altitude targets (GUIDED, and the legs of RTL/AUTO)."""

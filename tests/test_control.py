@@ -265,6 +265,16 @@ def test_altitude_closed_loop_with_mass_error():
     assert climb.climb_target == pytest.approx(-1.5)  # PILOT_SPEED_DN
 
 
+def test_altitude_climb_feed_forward():
+    # on target, the feed-forward alone sets the climb target; the error adds PSC_POSZ_P e
+    out = AltitudeController().update(10.0, 10.0, 0.0, 0.0, 0.0, 0.0, 0.02, climb_ff=0.8)
+    assert out.climb_target == pytest.approx(0.8)
+    out = AltitudeController().update(10.2, 10.0, 0.0, 0.0, 0.0, 0.0, 0.02, climb_ff=-0.5)
+    assert out.climb_target == pytest.approx(-0.3)
+    with pytest.raises(ValueError, match="feed-forward"):
+        AltitudeController().update(10.0, 10.0, 0.0, 0.0, 0.0, 0.0, 0.02, climb_ff=math.nan)
+
+
 def test_position_lean_signs_with_yaw():
     ctl = PositionController()
     out = ctl.update((10.0, 0.0), (0.0, 0.0), (0.0, 0.0), 0.0, 0.02)  # target north, facing N

@@ -1,7 +1,8 @@
 """Altitude control: altitude [m, up] -> climb-rate target -> vertical acceleration target ->
 collective thrust [N], as ArduPilot's AC_PosControl z axis:
 
-    climb_t = clamp(PSC_POSZ_P (h_t - h), -PILOT_SPEED_DN, PILOT_SPEED_UP)   (altitude mode)
+    climb_t = clamp(PSC_POSZ_P (h_t - h) + climb_ff, -PILOT_SPEED_DN, PILOT_SPEED_UP)
+                                                                             (altitude mode)
     climb_t = clamp(pilot climb rate, ...)                                   (climb-rate mode)
     a_t     = clamp(PSC_VELZ_P (climb_t - climb), -PILOT_ACCEL_Z, PILOT_ACCEL_Z)
     a_cmd   = a_t + PID_ACCZ(a_t - a_meas)        (PSC_ACCZ_P/I/IMAX/FLTE; feed-forward a_t)
@@ -78,14 +79,16 @@ class AltitudeController:
 
     def update(self, altitude_target: float, altitude: float, climb_rate: float,
                accel_up: float, roll: float, pitch: float, dt: float,
-               limit: bool = False) -> ThrustDemand:
+               limit: bool = False, climb_ff: float = 0.0) -> ThrustDemand:
         """Altitude mode: thrust that takes ``altitude`` [m, up] to ``altitude_target``.
         ``accel_up`` is the measured vertical acceleration [m/s^2, up]; roll and pitch [rad]
-        set the tilt compensation; ``limit`` is the mixer's thrust saturation flag."""
-        if not (math.isfinite(altitude_target) and math.isfinite(altitude)):
-            raise ValueError(f"altitude and target must be finite, got {altitude!r}, "
-                             f"{altitude_target!r}")
-        climb = self.gains.psc_posz_p * (altitude_target - altitude)
+        set the tilt compensation; ``limit`` is the mixer's thrust saturation flag;
+        ``climb_ff`` [m/s, up] the rate at which the target moves (feed-forward)."""
+        if not (math.isfinite(altitude_target) and math.isfinite(altitude)
+                and math.isfinite(climb_ff)):
+            raise ValueError(f"altitude, target and climb feed-forward must be finite, got "
+                             f"{altitude!r}, {altitude_target!r}, {climb_ff!r}")
+        climb = self.gains.psc_posz_p * (altitude_target - altitude) + climb_ff
         return self.update_climb(climb, climb_rate, accel_up, roll, pitch, dt, limit)
 
     def update_climb(self, climb_target: float, climb_rate: float, accel_up: float,
