@@ -180,3 +180,26 @@ def test_sensor_link_loss_lands_then_disarms():
     texts = [t for _, t in fw.statustexts()]
     assert any("sensor link lost; LAND" in t for t in texts)
     assert any("Disarming" in t for t in texts)
+
+
+def test_physics_and_firmware_run_as_separate_commands(tmp_path):
+    physics = subprocess.Popen([*SITL, "physics", "--instance", "25", "--speedup", "max",
+                                "--duration", "1", "--log", str(tmp_path)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    firmware = subprocess.Popen([sys.executable, "-m", "firmware_emul", "--instance", "25"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    f_out, f_err = firmware.communicate(timeout=60)
+    p_out, p_err = physics.communicate(timeout=60)
+    assert physics.returncode == 0, p_err
+    assert firmware.returncode == 0, f_err
+    assert f_out.startswith("READY sysid=26 ")
+    assert "said bye" in f_err and "duration 1.0 s reached" in f_err
+    assert len((tmp_path / "truth.csv").read_text().splitlines()) == 102
+
+
+def test_firmware_without_a_physics_says_so_and_exits_3():
+    done = subprocess.run([sys.executable, "-m", "firmware_emul", "--instance", "26",
+                           "--connect-timeout", "0.5"], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 3
+    assert "physics at 127.0.0.1:9262 silent for 0.5 s" in done.stderr
