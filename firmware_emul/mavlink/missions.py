@@ -12,7 +12,9 @@ item. MISSION_CURRENT and MISSION_ITEM_REACHED are sent when telemetry.mission_c
 Items are checked before they are stored: the frame must be a MAV_FRAME (else
 UNSUPPORTED_FRAME), the command a MAV_CMD (else UNSUPPORTED), param1-4 and z finite (else
 INVALID_PARAM1..4 / INVALID_PARAM7: NaN "unset" markers are refused so no NaN reaches the
-vehicle), and for global frames |lat| <= 90, |lon| <= 180 (else INVALID_PARAM5_X / 6_Y).
+vehicle; only the yaw param4 of NAV_WAYPOINT, NAV_LAND and NAV_TAKEOFF may be NaN, as ArduPilot's
+AP_Mission allows and MAVSDK sends, and is stored as 0.0, as ArduPilot stores it), and for
+global frames |lat| <= 90, |lon| <= 180 (else INVALID_PARAM5_X / 6_Y).
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ MAX_ITEMS = 700
 ITEM_TIMEOUT_US = 1_500_000
 """Re-request a missing upload item after this much simulated time [us]."""
 ITEM_RETRIES = 5
+NAN_YAW_COMMANDS = (16, 21, 22)
+"""NAV_WAYPOINT, NAV_LAND, NAV_TAKEOFF: param4 (yaw) NaN means "unset" and is stored as 0.0."""
 
 ACCEPTED = mavlink2.MAV_MISSION_ACCEPTED
 ERROR = mavlink2.MAV_MISSION_ERROR
@@ -171,8 +175,11 @@ class MissionService:
             self._server.stats["mission_item_out_of_sequence"] += 1
             self._request(upload)
             return
+        param4 = m.param4
+        if math.isnan(param4) and m.command in NAN_YAW_COMMANDS:
+            param4 = 0.0
         item = MissionItem(m.seq, m.frame, m.command, m.current, m.autocontinue, m.param1,
-                           m.param2, m.param3, m.param4, x, y, m.z, m.mission_type)
+                           m.param2, m.param3, param4, x, y, m.z, m.mission_type)
         result = check_item(item)
         if result != ACCEPTED:
             self._server.stats["mission_item_refused"] += 1
