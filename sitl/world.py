@@ -354,6 +354,25 @@ class World:
         self._frame += 1
         return frame
 
+    # -- events scheduled while running ------------------------------------------------------
+
+    def add_impulse(self, impulse: Impulse) -> None:
+        """Schedule a body-frame force/torque impulse (times in the world's simulated seconds);
+        switches the disturbances on if the configuration had them off."""
+        old = self.disturbances.impulses if self.disturbances is not None else ()
+        self.disturbances = DisturbanceSchedule((*old, impulse))
+
+    def add_gust(self, gust: DiscreteGust) -> None:
+        """Schedule a discrete gust (times in simulated seconds); switches the wind on (with
+        the configured steady wind and no turbulence) if the configuration had it off."""
+        if self.wind is None:
+            self.wind = WindField(self.config.steady_wind_nwu, None, (gust,))
+        else:
+            self.wind = WindField(self.wind.steady_nwu, self.wind.turbulence,
+                                  (*self.wind.gusts, gust))
+        if self.drag is None:
+            self.drag = BodyDrag(self.config.drag)
+
     # -- views ----------------------------------------------------------------------------
 
     def outputs(self) -> tuple[float, ...]:

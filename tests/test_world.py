@@ -165,3 +165,20 @@ def test_lockstep_exchanges_at_its_period():
     assert math.isfinite(world.outputs()[2])
     with pytest.raises(ValueError, match="not a positive multiple"):
         Lockstep(world, ctl, exchange_period_us=2500)
+
+
+def test_impulses_and_gusts_added_while_running():
+    from sitl.disturbances import Impulse
+    from sitl.wind import DiscreteGust
+
+    world = World(WorldConfig(sensors=False, additions=frozenset({"motors"}),
+                              start_position=(0.0, 0.0, 10.0)))
+    for _ in range(100):
+        world.step((HOVER_U,) * 4)
+    world.add_impulse(Impulse(0.2, 0.05, torque_nm=(0.2, 0.0, 0.0)))
+    world.add_gust(DiscreteGust(0.2, 1.0, (0.0, -8.0, 0.0)))
+    for _ in range(400):
+        world.step((HOVER_U,) * 4)
+    phi, y = world.outputs()[6], world.outputs()[1]
+    assert phi > 0.01
+    assert y < 0.0
