@@ -1,6 +1,7 @@
 """Real-time factor of the full stack: simulated seconds per wall second at --speedup max.
 
     .venv/bin/python bench/rtf.py [--seconds 30] [--instance 40]
+    .venv/bin/python bench/rtf.py --pacing 1 --seconds 60     (pacing drift at --speedup 1)
 
 Measures, in one run on this machine:
   1. two processes over UDP (`sitl --speedup max`), a GCS connected over TCP that arms, takes
@@ -74,8 +75,8 @@ def gcs(tcp_port: int, stop: threading.Event, counts: dict) -> None:
     m.close()
 
 
-def full_stack(seconds: float, instance: int, with_gcs: bool) -> dict:
-    cmd = [str(ROOT / ".venv/bin/sitl"), "--speedup", "max", "--duration", str(seconds),
+def full_stack(seconds: float, instance: int, with_gcs: bool, speedup: str = "max") -> dict:
+    cmd = [str(ROOT / ".venv/bin/sitl"), "--speedup", speedup, "--duration", str(seconds),
            "--instance", str(instance)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     ready = proc.stdout.readline()
@@ -122,7 +123,16 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per run")
     p.add_argument("--instance", type=int, default=40, help="instance number of the vehicle")
+    p.add_argument("--pacing", type=float, metavar="SPEEDUP",
+                   help="instead: measure the pacing drift of --seconds at this speedup")
     args = p.parse_args(argv)
+    if args.pacing:
+        r = full_stack(args.seconds, args.instance, False, str(args.pacing))
+        expected = args.seconds / args.pacing
+        print(f"--speedup {args.pacing:g} for {args.seconds:g} s simulated: {r['wall_s']:.3f} s "
+              f"wall from READY to exit, expected {expected:.3f} s: drift "
+              f"{100.0 * (r['wall_s'] / expected - 1.0):+.2f} %")
+        return 0
     print(f"machine: {os.cpu_count()} cores, {platform.python_implementation()} "
           f"{platform.python_version()}, {platform.machine()}")
     rows = []
