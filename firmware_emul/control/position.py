@@ -29,9 +29,9 @@ class PositionGains:
     its upper-cased name)."""
 
     psc_posxy_p: float = ap(1.0, "PSC_POSXY_P")
-    psc_velxy_p: float = ap(2.0, "PSC_VELXY_P")
+    psc_velxy_p: float = ap(1.5, "PSC_VELXY_P")
     psc_velxy_i: float = ap(0.5, "PSC_VELXY_I")
-    psc_velxy_d: float = ap(0.5, "PSC_VELXY_D")
+    psc_velxy_d: float = ap(0.0, "PSC_VELXY_D")
     psc_velxy_imax: float = ap(10.0, "PSC_VELXY_IMAX", CM)
     psc_velxy_fltd: float = ap(5.0, "PSC_VELXY_FLTD")
     wpnav_speed: float = ap(5.0, "WPNAV_SPEED", CM)

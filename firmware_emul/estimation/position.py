@@ -33,7 +33,9 @@ class PositionFilterGains:
     """Position filter settings (SI units).
 
     Attributes:
-        accel_noise: acceleration process noise sigma_a [m/s^2] (default 0.5)
+        accel_noise: acceleration process noise sigma_a [m/s^2] (default 0.1: the earth-frame
+            acceleration of the GPS-aided attitude estimate is good to a few cm/s^2; a larger
+            value makes the velocity jump at every fix, and the position loop with it)
         gps_pos_noise: least GPS position standard deviation used [m] (default 0.5)
         gps_vel_noise: least GPS velocity standard deviation used [m/s] (default 0.1)
         gps_min_fix: least fix type that is used (3 = 3D) (default 3)
@@ -42,7 +44,7 @@ class PositionFilterGains:
         max_pos_std: the estimate is valid while its position std is below this [m] (5)
     """
 
-    accel_noise: float = 0.5
+    accel_noise: float = 0.1
     gps_pos_noise: float = 0.5
     gps_vel_noise: float = 0.1
     gps_min_fix: int = 3

@@ -129,9 +129,9 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _f("PSC_ACCZ_P", 0.5, 0, 5, "", "Vertical-acceleration PID P gain"),
     _f("PSC_ACCZ_I", 1.0, 0, 10, "", "Vertical-acceleration PID I gain"),
     _f("PSC_POSXY_P", 1.0, 0, 10, "1/s", "Horizontal position error to velocity target"),
-    _f("PSC_VELXY_P", 2.0, 0, 20, "1/s", "Horizontal velocity PID P gain"),
+    _f("PSC_VELXY_P", 1.5, 0, 20, "1/s", "Horizontal velocity PID P gain"),
     _f("PSC_VELXY_I", 1.0, 0, 20, "1/s^2", "Horizontal velocity PID I gain"),
-    _f("PSC_VELXY_D", 0.5, 0, 5, "", "Horizontal velocity PID D gain"),
+    _f("PSC_VELXY_D", 0.0, 0, 5, "", "Horizontal velocity PID D gain"),
     # --- pilot, navigation, RTL, land --------------------------------------------------
     _f("PILOT_TKOFF_ALT", 0, 0, 1000, "cm", "Pilot takeoff altitude, 0 = none"),
     _i("PILOT_SPEED_UP", 250, 50, 500, "cm/s", "Largest pilot climb rate"),
