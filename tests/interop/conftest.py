@@ -199,3 +199,82 @@ def pymavlink_link(address: str, sysid: int = 255, compid: int = 190):
     ``udpin:127.0.0.1:PORT``."""
     return mavutil.mavlink_connection(address, source_system=sysid, source_component=compid,
                                       autoreconnect=False)
+
+
+GCS_HEARTBEAT_PERIOD_S = 1.0
+"""Wall seconds between the ground station's heartbeats (QGC, MAVProxy: 1 Hz)."""
+
+
+class GroundLink:
+    """A pymavlink ground station (sysid 255, compid 190 as QGroundControl) that records every
+    message it receives and sends its 1 Hz heartbeat while it waits.
+
+    Attributes:
+        conn: the pymavlink connection.
+        target: the vehicle's system id.
+        received: every message received, in order of arrival.
+    """
+
+    def __init__(self, address: str, target: int) -> None:
+        self.conn = pymavlink_link(address)
+        self.target = target
+        self.received: list = []
+        self._next_heartbeat = 0.0
+
+    @property
+    def mav(self):
+        return self.conn.mav
+
+    def _heartbeat_if_due(self) -> None:
+        now = time.monotonic()
+        if now >= self._next_heartbeat and getattr(self.conn, "last_address", True):
+            self.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS,
+                                    mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            self._next_heartbeat = now + GCS_HEARTBEAT_PERIOD_S
+
+    def wait(self, message_type: str | tuple[str, ...], accept: Callable[..., bool] | None = None,
+             timeout: float = 5.0, what: str = ""):
+        """The next message of ``message_type`` from the vehicle (component 1) that
+        ``accept`` takes, within ``timeout`` wall seconds; fails the test otherwise."""
+        types = (message_type,) if isinstance(message_type, str) else message_type
+        deadline = time.monotonic() + timeout
+        while True:
+            self._heartbeat_if_due()
+            left = deadline - time.monotonic()
+            if left <= 0:
+                seen = sorted({m.get_type() for m in self.received[-200:]})
+                pytest.fail(f"no {'/'.join(types)} {what} within {timeout} s; recently seen: "
+                            f"{seen}")
+            message = self.conn.recv_match(blocking=True, timeout=min(left, 0.1))
+            if message is None or message.get_type() == "BAD_DATA":
+                continue
+            self.received.append(message)
+            if (message.get_type() in types and message.get_srcSystem() == self.target
+                    and message.get_srcComponent() == 1
+                    and (accept is None or accept(message))):
+                return message
+
+    def command(self, command: int, *params: float, timeout: float = 1.0):
+        """COMMAND_LONG to the autopilot; returns its COMMAND_ACK (addressed to us)."""
+        padded = [float(p) for p in params] + [0.0] * (7 - len(params))
+        self.mav.command_long_send(self.target, 1, command, 0, *padded)
+        return self.wait("COMMAND_ACK", lambda a: a.command == command
+                         and a.target_system in (0, 255), timeout, f"for command {command}")
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+@pytest.fixture
+def ground_link() -> Iterator[Callable[[str, int], GroundLink]]:
+    """``ground_link(address, sysid)`` opens a GroundLink; all are closed after the test."""
+    links: list[GroundLink] = []
+
+    def open_link(address: str, target: int) -> GroundLink:
+        link = GroundLink(address, target)
+        links.append(link)
+        return link
+
+    yield open_link
+    for link in links:
+        link.close()
