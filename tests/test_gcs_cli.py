@@ -1,0 +1,212 @@
+"""The `gcs` command line against a real vehicle: `sitl` and every `gcs` as subprocesses on
+loopback (instance 64, an extra UDP target on a free port; never the default ports)."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+
+import pytest
+
+from gcs_tools.missionfiles import parse_plan, read_mission
+
+INSTANCE = "64"
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def url() -> Iterator[str]:
+    """A vehicle at speedup 5 sending to udpin:127.0.0.1:PORT."""
+    port = free_udp_port()
+    proc = subprocess.Popen([sys.executable, "-m", "sitl", "--instance", INSTANCE, "--speedup",
+                             "5", "--out", f"udp:127.0.0.1:{port}"],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    ready: list[str] = []
+    reader = threading.Thread(target=lambda: ready.append(proc.stdout.readline()), daemon=True)
+    reader.start()
+    reader.join(30)
+    try:
+        assert ready and ready[0].startswith("READY"), "no READY line from sitl"
+        yield f"udpin:127.0.0.1:{port}"
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def gcs(*args: str, url: str | None = None, timeout: float = 90.0
+        ) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "gcs_tools"]
+    if url is not None:
+        command += ["--connect", url]
+    return subprocess.run([*command, *args], capture_output=True, text=True, timeout=timeout)
+
+
+def ok(*args: str, url: str) -> str:
+    done = gcs(*args, url=url)
+    assert done.returncode == 0, f"gcs {' '.join(args)}: {done.stderr}"
+    return done.stdout
+
+
+@pytest.mark.parametrize(("args", "named"), [
+    (["arm", "--bogus"], "--bogus"),
+    (["mode", "FOO"], "'FOO'"),
+    (["takeoff", "nan"], "'nan'"),
+    (["attitude", "--thrust", "1.5", "--for", "1"], "--thrust"),
+    (["goto", "95", "16", "10"], "LAT"),
+    (["param", "set", "ANGLE_MAX"], "VALUE"),
+    (["--timeout", "-1", "arm"], "--timeout"),
+    (["fly-away"], "'fly-away'"),
+])
+def test_bad_flag_or_value_is_one_line_and_exit_2(args, named):
+    done = gcs(*args, timeout=30)
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and named in done.stderr, done.stderr
+
+
+def test_no_heartbeat_is_a_clear_message_and_exit_1():
+    port = free_udp_port()
+    done = gcs("--timeout", "0.5", "arm", url=f"udpin:127.0.0.1:{port}", timeout=30)
+    assert done.returncode == 1
+    assert done.stderr == f"gcs: no heartbeat from a vehicle on udpin:127.0.0.1:{port} " \
+                          "within 0.5 s\n"
+
+
+def test_flight_refused_arm_guided_arm_takeoff_watch_land(url):
+    assert ok("mode", "LAND", url=url) == "mode LAND\n"
+    refused = gcs("arm", url=url)
+    assert refused.returncode == 1
+    assert refused.stderr == "gcs: arm refused: FAILED: Arm: Mode not armable\n"
+
+    assert ok("mode", "guided", url=url) == "mode GUIDED\n"
+    assert ok("arm", "--retry-for", "30", url=url) == "armed\n"
+    took_off = ok("takeoff", "3", "--tolerance", "0.3", url=url)
+    assert took_off.startswith("took off: ")
+    assert abs(float(took_off.split()[2]) - 3.0) <= 0.3
+
+    lines = ok("watch", "--plain", "--count", "3", "--interval", "0.3", url=url).splitlines()
+    assert len(lines) == 3
+    fields = dict(f.split("=", 1) for f in lines[-1].split(" ") if "=" in f)
+    assert fields["mode"] == "GUIDED" and fields["armed"] == "yes"
+    assert abs(float(fields["alt"]) - 3.0) < 0.6
+    assert fields["gps"].startswith("3D/")
+
+    screen = ok("watch", "--count", "1", "--interval", "0.3", url=url)
+    assert screen.startswith("\x1b[H\x1b[2J")
+    assert "mode GUIDED  ARMED  status ACTIVE" in screen
+    assert "landed    IN_AIR" in screen
+
+    assert ok("land", "--within", "60", url=url) == "landed and disarmed\n"
+    last = ok("watch", "--plain", "--count", "1", "--interval", "0.3", url=url)
+    assert "armed=no" in last and "mode=LAND" in last
+
+
+def test_param_get_set_save_load_round_trip(url, tmp_path):
+    assert ok("param", "get", "ANGLE_MAX", url=url) == "ANGLE_MAX 3000\n"
+    saved = tmp_path / "all.parm"
+    done = gcs("param", "save", str(saved), url=url)
+    assert done.returncode == 0, done.stderr
+    lines = saved.read_text().splitlines()
+    assert "ANGLE_MAX,3000" in lines and len(lines) > 50
+    assert done.stdout == f"saved {len(lines)} parameters to {saved}\n"
+    assert done.stderr.splitlines()[-1] == f"parameters {len(lines)}/{len(lines)}"
+
+    assert ok("param", "set", "ANGLE_MAX", "3500", url=url) == "ANGLE_MAX 3500\n"
+    assert ok("param", "get", "ANGLE_MAX", url=url) == "ANGLE_MAX 3500\n"
+    assert "ANGLE_MAX" in ok("param", "list", "--filter", "angle", url=url)
+    loaded = ok("param", "load", str(saved), url=url)
+    assert loaded == f"loaded {saved}: 1 set, {len(lines) - 1} unchanged, 0 refused\n"
+    assert ok("param", "get", "ANGLE_MAX", url=url) == "ANGLE_MAX 3000\n"
+
+    refused = gcs("param", "set", "ANGLE_MAX", "99999", url=url)
+    assert refused.returncode == 1
+    assert "set ANGLE_MAX 99999 refused: kept 3000" in refused.stderr
+    assert "out of range" in refused.stderr
+
+    bad = tmp_path / "bad.parm"
+    bad.write_text("# two refusals\nANGLE_MAX,99999\nNOT_A_PARAM,1\nARMING_CHECK,1\n")
+    done = gcs("param", "load", str(bad), url=url)
+    assert done.returncode == 1
+    assert f"{bad}:2: set ANGLE_MAX 99999 refused" in done.stderr
+    assert f"{bad}:3: NOT_A_PARAM: no such parameter on the vehicle" in done.stderr
+    assert done.stdout == f"loaded {bad}: 0 set, 1 unchanged, 2 refused\n"
+
+    malformed = tmp_path / "malformed.parm"
+    malformed.write_text("ANGLE_MAX,3000\nANGLE_MAX 1 2\n")
+    done = gcs("param", "load", str(malformed), url=url)
+    assert done.returncode == 2
+    assert done.stderr == f"gcs: {malformed}:2: expected NAME,VALUE: 'ANGLE_MAX 1 2'\n"
+
+
+PLAN = {
+    "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
+    "geoFence": {"circles": [], "polygons": [], "version": 2},
+    "rallyPoints": {"points": [], "version": 2},
+    "mission": {
+        "version": 2, "firmwareType": 3, "vehicleType": 2, "cruiseSpeed": 15, "hoverSpeed": 5,
+        "plannedHomePosition": [52.4030014, 16.9509968, 60.5],
+        "items": [
+            {"type": "SimpleItem", "autoContinue": True, "command": 22, "doJumpId": 1,
+             "frame": 3, "params": [0, 0, 0, 0, 0, 0, 10]},
+            {"type": "SimpleItem", "autoContinue": True, "command": 16, "doJumpId": 2,
+             "frame": 3, "params": [2, 0, 0, 0, 52.4031, 16.9512, 12.5]},
+            {"type": "SimpleItem", "autoContinue": True, "command": 16, "doJumpId": 3,
+             "frame": 3, "params": [0, 0, 0, 0, 52.4029, 16.9507, 12.5]},
+            {"type": "SimpleItem", "autoContinue": True, "command": 20, "doJumpId": 4,
+             "frame": 2, "params": [0, 0, 0, 0, 0, 0, 0]},
+        ],
+    },
+}
+
+
+def test_mission_upload_plan_download_wpl_compare_and_clear(url, tmp_path):
+    plan = tmp_path / "square.plan"
+    plan.write_text(json.dumps(PLAN))
+    done = gcs("mission", "upload", str(plan), url=url)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == f"uploaded 5 items from {plan}\n"
+    assert done.stderr.splitlines()[-1] == "mission items 5/5"
+
+    wpl = tmp_path / "back.waypoints"
+    assert ok("mission", "download", str(wpl), url=url) == \
+        f"downloaded 5 items to {wpl} (wpl)\n"
+    assert wpl.read_text().startswith("QGC WPL 110\n")
+    assert read_mission(wpl) == parse_plan(json.dumps(PLAN))
+    as_plan = tmp_path / "back.plan"
+    ok("mission", "download", str(as_plan), url=url)
+    assert read_mission(as_plan) == read_mission(wpl)
+
+    assert ok("mission", "clear", url=url) == "mission cleared\n"
+    cleared = tmp_path / "cleared.txt"
+    ok("mission", "download", str(cleared), url=url)
+    assert len(read_mission(cleared)) <= 1  # at most ArduPilot's home item
+
+
+def test_mission_refusals_and_bad_files(url, tmp_path):
+    bad_frame = json.loads(json.dumps(PLAN))
+    bad_frame["mission"]["items"][1]["frame"] = 99  # no such MAV_FRAME
+    plan = tmp_path / "frame.plan"
+    plan.write_text(json.dumps(bad_frame))
+    done = gcs("mission", "upload", str(plan), url=url)
+    assert done.returncode == 1
+    assert done.stderr.splitlines()[-1] == \
+        "gcs: mission upload (at item 2) refused: UNSUPPORTED_FRAME"
+
+    bad = tmp_path / "bad.waypoints"
+    bad.write_text("QGC WPL 110\n0\t0\t0\t16\t0\t0\t0\t0\t1\t2\n")
+    done = gcs("mission", "upload", str(bad), url=url)
+    assert done.returncode == 2
+    assert done.stderr == f"gcs: {bad}:2: expected 12 fields, got 10: " \
+                          f"'0\\t0\\t0\\t16\\t0\\t0\\t0\\t0\\t1\\t2'\n"
