@@ -15,18 +15,7 @@ from collections.abc import Sequence
 from firmware_emul.mavlink.links import parse_out
 from firmware_emul.process import FirmwareOptions, run_firmware
 from firmware_emul.vehicle.params import ParamError
-
-
-def parse_address(text: str) -> tuple[str, int]:
-    """HOST:PORT -> (host, port); argparse error naming the value otherwise."""
-    host, _, port = text.rpartition(":")
-    try:
-        number = int(port)
-    except ValueError:
-        number = -1
-    if not host or not 1 <= number <= 65535:
-        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT with a port in 1..65535")
-    return host, number
+from sitl import argtypes
 
 
 def _out(text: str) -> tuple[str, int]:
@@ -36,21 +25,11 @@ def _out(text: str) -> tuple[str, int]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _instance(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        n = -1
-    if not 0 <= n <= 254:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an instance number in 0..254")
-    return n
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="firmware-emul",
                                 description="Hornet flight controller emulator (one process).")
-    p.add_argument("--instance", type=_instance, default=0, help="SITL instance N (ports)")
-    p.add_argument("--physics", type=parse_address, metavar="HOST:PORT",
+    p.add_argument("--instance", type=argtypes.instance, default=0, help="SITL instance N (ports)")
+    p.add_argument("--physics", type=argtypes.address, metavar="HOST:PORT",
                    help="physics link address (default 127.0.0.1:9002 + 10 N)")
     p.add_argument("--params", metavar="FILE", help="ArduPilot .parm file to load")
     p.add_argument("--out", type=_out, action="append", default=[], metavar="udp:HOST:PORT",

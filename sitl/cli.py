@@ -17,6 +17,7 @@ import math
 import sys
 from collections.abc import Sequence
 
+from sitl import argtypes
 from sitl.dynamics import TERMS, VARIANTS, make_model
 from sitl.params import PAPER
 from sitl.replay import (
@@ -31,27 +32,6 @@ from sitl.replay import (
 
 class UsageError(ValueError):
     """A bad command-line value; the message names the flag and the value."""
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
-    return value
-
-
-def _address(text: str) -> tuple[str, int]:
-    host, _, port = text.rpartition(":")
-    try:
-        number = int(port)
-    except ValueError:
-        number = -1
-    if not host or not 1 <= number <= 65535:
-        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT with a port in 1..65535")
-    return host, number
 
 
 def _split_names(values: Sequence[str] | None) -> list[str]:
@@ -81,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="switch a model term off (repeatable or comma-separated): "
         + ", ".join(sorted(set().union(*TERMS.values()))),
     )
-    rp.add_argument("--dt", type=_positive_float, default=0.001, metavar="S",
+    rp.add_argument("--dt", type=argtypes.positive_float, default=0.001, metavar="S",
                     help="integration step [s] (default 0.001)")
     rp.add_argument(
         "--with", dest="additions", action="append", metavar="NAME",
@@ -98,9 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Run the physics process: bind the link of instance N and "
                         "wait for a firmware (firmware-emul) to connect.")
     add_world_options(ph)
-    ph.add_argument("--bind", type=_address, metavar="HOST:PORT",
+    ph.add_argument("--bind", type=argtypes.address, metavar="HOST:PORT",
                     help="link address (default 127.0.0.1:9002 + 10 N)")
-    ph.add_argument("--silence-timeout", type=_duration, default=1.0, metavar="S",
+    ph.add_argument("--silence-timeout", type=argtypes.duration, default=1.0, metavar="S",
                     help="stop when the firmware is silent this long [s wall] (default 1)")
     return parser
 
@@ -164,55 +144,13 @@ def _demo() -> int:
 SUBCOMMANDS = ("replay", "demo", "physics")
 
 
-def _speedup(text: str) -> float | None:
-    if text == "max":
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number or 'max'")
-    return value
-
-
-def _instance(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        n = -1
-    if not 0 <= n <= 254:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an instance number in 0..254")
-    return n
-
-
-def _seed(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        n = -1
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a seed (an integer >= 0)")
-    return n
-
-
-def _duration(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number of seconds")
-    return value
-
-
 def add_world_options(p: argparse.ArgumentParser) -> None:
     """The options of the world, shared by `sitl` and `sitl physics`."""
-    p.add_argument("--instance", type=_instance, default=0, metavar="N",
+    p.add_argument("--instance", type=argtypes.instance, default=0, metavar="N",
                    help="instance N: ports offset by N (link 9002+10N, MAVLink 5760+10N ...)")
-    p.add_argument("--speedup", type=_speedup, default=1.0, metavar="X|max",
+    p.add_argument("--speedup", type=argtypes.speedup, default=1.0, metavar="X|max",
                    help="simulated seconds per wall second (default 1; max: flat out)")
-    p.add_argument("--seed", type=_seed, default=0, help="seed of every random draw")
+    p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of every random draw")
     p.add_argument("--dynamics", default="paper", choices=list(VARIANTS))
     p.add_argument("--without", action="append", metavar="TERM",
                    help="switch a model term off (repeatable or comma-separated)")
@@ -220,7 +158,7 @@ def add_world_options(p: argparse.ArgumentParser) -> None:
                    help="additions to the printed model (default: all)")
     p.add_argument("--home", metavar="LAT,LON,ALT,HDG",
                    help="home: degrees, metres MSL, compass heading (default: Poznan, Piotrowo)")
-    p.add_argument("--duration", type=_duration, metavar="SECONDS",
+    p.add_argument("--duration", type=argtypes.duration, metavar="SECONDS",
                    help="stop after this much simulated time (exit 0)")
     p.add_argument("--log", metavar="DIR", help="write DIR/truth.csv (and DIR/flight.tlog)")
     p.add_argument("--wind", metavar="SPEED,FROM_DEG[,UP]", help="steady wind [m/s, deg]")
