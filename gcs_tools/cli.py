@@ -1,8 +1,8 @@
 """`gcs`: the ground tools' command line (see docs/gcs.md).
 
-Every subcommand lives in a module-level `register(subparsers)` function (this file's
-`register_*` and the `register` of each module in `SUBCOMMAND_MODULES`): it adds its parser
-and `set_defaults(run=...)`, a callable taking the parsed arguments and returning the exit
+Every subcommand is added by a `register(subparsers)` function (this file's `register_*` and
+the `register` of each module in `SUBCOMMAND_MODULES`): it adds its parser and
+`set_defaults(run=...)`, a callable taking the parsed arguments and returning the exit
 status. `--connect URL` and `--timeout S` are accepted before or after the subcommand and are
 always present in the arguments (`args.connect`, `args.timeout`).
 
@@ -35,9 +35,9 @@ from gcs_tools.connection import (
 )
 from gcs_tools.missionfiles import MissionFileError, read_mission, write_mission
 
-SUBCOMMAND_MODULES: tuple[str, ...] = ()
-"""Modules of other subcommands, each with `register(subparsers)`: add "gcs_tools.fly" and
-"gcs_tools.plot" here (`gcs fly`, `gcs plot`) when those modules exist."""
+SUBCOMMAND_MODULES: tuple[str, ...] = ("gcs_tools.fly",)
+"""Modules of other subcommands, each with `register(subparsers)` like this file's
+`register_*`: `gcs fly`. Add "gcs_tools.plot" (`gcs plot`) when that module exists."""
 
 SEVERITY_NAMES = ("EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING", "NOTICE", "INFO",
                   "DEBUG")
@@ -119,6 +119,17 @@ def param_name_arg(text: str) -> str:
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+def common_options() -> argparse.ArgumentParser:
+    """A parent parser (`parents=[common_options()]`) giving a subcommand `--connect` and
+    `--timeout` after its name too; their default SUPPRESS keeps the top-level value."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--connect", default=argparse.SUPPRESS, metavar="URL",
+                        help="pymavlink connection URL")
+    common.add_argument("--timeout", type=positive_float, default=argparse.SUPPRESS,
+                        metavar="S", help="seconds to wait for the heartbeat and each answer")
+    return common
 
 
 def open_vehicle(args: argparse.Namespace) -> Vehicle:
@@ -261,7 +272,8 @@ def run_watch(args: argparse.Namespace) -> int:
     return 0
 
 
-def register_watch(subparsers, common: argparse.ArgumentParser) -> None:
+def register_watch(subparsers) -> None:
+    common = common_options()
     p = subparsers.add_parser("watch", parents=[common], help="live telemetry view")
     p.add_argument("--plain", action="store_true", help="one plain line per refresh")
     p.add_argument("--count", type=positive_int, help="stop after N refreshes")
@@ -331,7 +343,8 @@ def _attitude(v: Vehicle, a: argparse.Namespace) -> str:
             f"{t.pitch_deg:.1f} yaw {t.yaw_deg:.1f} deg, {_num(t.relative_alt_m, '.2f')} m")
 
 
-def register_actions(subparsers, common: argparse.ArgumentParser) -> None:
+def register_actions(subparsers) -> None:
+    common = common_options()
     p = subparsers.add_parser("arm", parents=[common], help="arm the motors")
     p.add_argument("--force", action="store_true", help="skip pre-arm checks (2989)")
     p.add_argument("--retry-for", type=non_negative_float, default=0.0, metavar="SECONDS",
@@ -452,7 +465,8 @@ def _param_load(vehicle: Vehicle, entries: Sequence[tuple[str, float, int]], sou
     return 1 if refused else 0
 
 
-def register_param(subparsers, common: argparse.ArgumentParser) -> None:
+def register_param(subparsers) -> None:
+    common = common_options()
     p = subparsers.add_parser("param", parents=[common], help="vehicle parameters")
     sub = p.add_subparsers(dest="param_command", required=True, metavar="COMMAND")
     q = sub.add_parser("list", parents=[common], help="print every parameter")
@@ -499,7 +513,8 @@ def run_mission(args: argparse.Namespace) -> int:
     return 0
 
 
-def register_mission(subparsers, common: argparse.ArgumentParser) -> None:
+def register_mission(subparsers) -> None:
+    common = common_options()
     p = subparsers.add_parser("mission", parents=[common], help="vehicle mission")
     sub = p.add_subparsers(dest="mission_command", required=True, metavar="COMMAND")
     q = sub.add_parser("upload", parents=[common], help="upload a .plan or QGC WPL 110 file")
@@ -523,14 +538,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--timeout", type=positive_float, default=10.0, metavar="S",
                         help="seconds to wait for the vehicle's heartbeat and for each "
                              "answer (default 10)")
-    # The same options after the subcommand; SUPPRESS keeps the top-level value otherwise.
-    common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--connect", default=argparse.SUPPRESS, metavar="URL")
-    common.add_argument("--timeout", type=positive_float, default=argparse.SUPPRESS,
-                        metavar="S")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for register in (register_watch, register_actions, register_param, register_mission):
-        register(subparsers, common)
+        register(subparsers)
     for module_name in SUBCOMMAND_MODULES:
         importlib.import_module(module_name).register(subparsers)
     return parser
