@@ -316,24 +316,18 @@ class InProcessVehicle:
         return [m for m in self._parser.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
 
     def disturb(self, step: DisturbStep) -> None:
-        """Start the step's impulse or gust now, in the world (a world event, not MAVLink)."""
-        from sitl.disturbances import DisturbanceSchedule, Impulse
-        from sitl.wind import DiscreteGust, WindField, steady_wind
+        """Start the step's impulse or gust now, in the world (a world event, not MAVLink;
+        sitl.world.World.add_impulse / add_gust switch the addition on if it was off)."""
+        from sitl.disturbances import Impulse
+        from sitl.wind import DiscreteGust, steady_wind
 
         world = self.sim.world
         start = world.time_s
         if step.gust_speed_mps is None:
-            if world.disturbances is None:
-                raise ScenarioError(f"step {step.index}: the world has no disturbances")
-            impulse = Impulse(start, step.duration_s, step.force_n, step.torque_nm)
-            world.disturbances = DisturbanceSchedule((*world.disturbances.impulses, impulse))
-            return
-        wind = world.wind
-        if wind is None:
-            raise ScenarioError(f"step {step.index}: the world has no wind")
-        gust = DiscreteGust(start, step.duration_s, steady_wind(
-            step.gust_speed_mps, step.gust_from_deg, step.gust_vertical_mps))
-        world.wind = WindField(wind.steady_nwu, wind.turbulence, (*wind.gusts, gust))
+            world.add_impulse(Impulse(start, step.duration_s, step.force_n, step.torque_nm))
+        else:
+            world.add_gust(DiscreteGust(start, step.duration_s, steady_wind(
+                step.gust_speed_mps, step.gust_from_deg, step.gust_vertical_mps)))
 
     def close(self) -> None:
         if self._truth is not None:

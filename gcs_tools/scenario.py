@@ -641,12 +641,6 @@ def parse_scenario(text: str, source: str = "<scenario>", base: Path | None = No
         if not isinstance(raw_steps, list) or not raw_steps:
             raise ScenarioError("no steps: add [[step]] tables")
         steps = tuple(_parse_step(i, s, base) for i, s in enumerate(raw_steps, start=1))
-        for step in steps:
-            if isinstance(step, DisturbStep):
-                needed = "wind" if step.gust_speed_mps is not None else "disturbances"
-                if vehicle.additions is not None and needed not in vehicle.additions:
-                    raise ScenarioError(f"step {step.index} (disturb) needs the world addition "
-                                        f"{needed!r}, which [vehicle] with leaves out")
     except ScenarioError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
     return Scenario(name, Path(source) if source != "<scenario>" else None, vehicle, steps,
