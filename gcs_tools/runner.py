@@ -387,6 +387,8 @@ class ConnectedVehicle:
                             f"itself, not --connect")
 
     def close(self) -> None:
+        if self.master.logfile is not None:
+            self.master.logfile.close()
         self.master.close()
 
 
