@@ -111,6 +111,26 @@ def mode_arg(text: str) -> str:
     return text
 
 
+NETWORK_SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
+"""pymavlink URL schemes that take HOST:PORT."""
+
+
+def url_arg(text: str) -> str:
+    """A pymavlink URL: SCHEME:HOST:PORT with a network scheme, or the path of an existing
+    serial device or log file (DEVICE[,BAUD] as pymavlink reads it)."""
+    scheme, _, rest = text.partition(":")
+    if scheme in NETWORK_SCHEMES:
+        host, _, port = rest.rpartition(":")
+        if not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+            raise argparse.ArgumentTypeError(f"expected {scheme}:HOST:PORT with a port in "
+                                             f"1..65535, got {text!r}")
+        return text
+    if not Path(text.split(",", 1)[0]).exists():
+        raise argparse.ArgumentTypeError(
+            f"not a URL (udpin:HOST:PORT, udpout:, tcp:, ...) nor an existing device: {text!r}")
+    return text
+
+
 def param_name_arg(text: str) -> str:
     try:
         return check_param_name(text)
@@ -125,7 +145,7 @@ def common_options() -> argparse.ArgumentParser:
     """A parent parser (`parents=[common_options()]`) giving a subcommand `--connect` and
     `--timeout` after its name too; their default SUPPRESS keeps the top-level value."""
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--connect", default=argparse.SUPPRESS, metavar="URL",
+    common.add_argument("--connect", type=url_arg, default=argparse.SUPPRESS, metavar="URL",
                         help="pymavlink connection URL")
     common.add_argument("--timeout", type=positive_float, default=argparse.SUPPRESS,
                         metavar="S", help="seconds to wait for the heartbeat and each answer")
@@ -533,7 +553,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The `gcs` parser with every subcommand registered."""
     parser = OneLineParser(prog="gcs", description="Ground tools for an ArduPilot-style "
                            "copter over MAVLink (see docs/gcs.md).")
-    parser.add_argument("--connect", default=DEFAULT_URL, metavar="URL",
+    parser.add_argument("--connect", type=url_arg, default=DEFAULT_URL, metavar="URL",
                         help=f"pymavlink connection URL (default {DEFAULT_URL})")
     parser.add_argument("--timeout", type=positive_float, default=10.0, metavar="S",
                         help="seconds to wait for the vehicle's heartbeat and for each "

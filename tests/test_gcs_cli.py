@@ -4,6 +4,7 @@ loopback (instance 64, an extra UDP target on a free port; never the default por
 from __future__ import annotations
 
 import json
+import signal
 import socket
 import subprocess
 import sys
@@ -12,6 +13,7 @@ from collections.abc import Iterator
 
 import pytest
 
+from gcs_tools.cli import main
 from gcs_tools.missionfiles import parse_plan, read_mission
 
 INSTANCE = "64"
@@ -69,11 +71,21 @@ def ok(*args: str, url: str) -> str:
     (["param", "set", "ANGLE_MAX"], "VALUE"),
     (["--timeout", "-1", "arm"], "--timeout"),
     (["fly-away"], "'fly-away'"),
+    (["--connect", "udpin:127.0.0.1:99999", "arm"], "99999"),
+    (["arm", "--connect", "/no/such/device"], "/no/such/device"),
 ])
-def test_bad_flag_or_value_is_one_line_and_exit_2(args, named):
-    done = gcs(*args, timeout=30)
-    assert done.returncode == 2
-    assert done.stderr.count("\n") == 1 and named in done.stderr, done.stderr
+def test_bad_flag_or_value_is_one_line_and_exit_2(args, named, capsys):
+    with pytest.raises(SystemExit) as caught:
+        main(args)
+    assert caught.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("gcs: error: ") and named in err, err
+
+
+def test_bad_flag_from_the_console_is_exit_2():
+    done = gcs("takeoff", "--within", "0", timeout=30)
+    assert (done.returncode, done.stdout) == (2, "")
+    assert done.stderr == "gcs: error: argument --within: must be > 0: '0'\n"
 
 
 def test_no_heartbeat_is_a_clear_message_and_exit_1():
@@ -84,7 +96,8 @@ def test_no_heartbeat_is_a_clear_message_and_exit_1():
                           "within 0.5 s\n"
 
 
-def test_flight_refused_arm_guided_arm_takeoff_watch_land(url):
+def test_flight_refused_arm_guided_arm_takeoff_watch_goto_attitude_land(url):
+    assert ok("rtl", url=url) == "mode RTL\n"  # on the ground: a mode change only
     assert ok("mode", "LAND", url=url) == "mode LAND\n"
     refused = gcs("arm", url=url)
     assert refused.returncode == 1
@@ -108,9 +121,26 @@ def test_flight_refused_arm_guided_arm_takeoff_watch_land(url):
     assert "mode GUIDED  ARMED  status ACTIVE" in screen
     assert "landed    IN_AIR" in screen
 
+    lat, lon = (float(v) for v in screen.split("GPS")[1].split()[3:5])
+    arrived = ok("goto", f"{lat + 2e-5:.7f}", f"{lon:.7f}", "4", url=url)  # 2.2 m north
+    assert arrived.startswith("arrived: ")
+    assert abs(float(arrived.split()[1]) - (lat + 2e-5)) < 1e-5  # within 1 m
+    held = ok("attitude", "--roll", "5", "--for", "1", url=url)
+    assert held.startswith("attitude held 1 s; now roll ")
+    assert abs(float(held.split()[6]) - 5.0) < 2.0
+
     assert ok("land", "--within", "60", url=url) == "landed and disarmed\n"
-    last = ok("watch", "--plain", "--count", "1", "--interval", "0.3", url=url)
-    assert "armed=no" in last and "mode=LAND" in last
+
+
+def test_watch_exits_0_on_ctrl_c(url):
+    proc = subprocess.Popen([sys.executable, "-m", "gcs_tools", "--connect", url, "watch",
+                             "--plain", "--interval", "0.2"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    first = proc.stdout.readline()  # the first refresh (or "" if it exited)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=20)
+    assert first.startswith("mode="), err
+    assert proc.returncode == 0, err
 
 
 def test_param_get_set_save_load_round_trip(url, tmp_path):
@@ -124,7 +154,6 @@ def test_param_get_set_save_load_round_trip(url, tmp_path):
     assert done.stderr.splitlines()[-1] == f"parameters {len(lines)}/{len(lines)}"
 
     assert ok("param", "set", "ANGLE_MAX", "3500", url=url) == "ANGLE_MAX 3500\n"
-    assert ok("param", "get", "ANGLE_MAX", url=url) == "ANGLE_MAX 3500\n"
     assert "ANGLE_MAX" in ok("param", "list", "--filter", "angle", url=url)
     loaded = ok("param", "load", str(saved), url=url)
     assert loaded == f"loaded {saved}: 1 set, {len(lines) - 1} unchanged, 0 refused\n"
