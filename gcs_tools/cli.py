@@ -212,11 +212,15 @@ def parse_parm(text: str, source: str) -> list[tuple[str, float, int]]:
         name, value_field = fields
         try:
             check_param_name(name)
-            value = float(value_field)
-            if not math.isfinite(value):
-                raise ValueError(f"not a finite value: {value_field!r}")
         except ValueError as error:
             problems.append(f"{source}:{number}: {error}")
+            continue
+        try:
+            value = float(value_field)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            problems.append(f"{source}:{number}: {name}: not a finite number: {value_field!r}")
             continue
         entries.append((name, value, number))
     if problems:

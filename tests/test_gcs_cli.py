@@ -4,16 +4,28 @@ loopback (instance 64, an extra UDP target on a free port; never the default por
 from __future__ import annotations
 
 import json
+import math
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import threading
 from collections.abc import Iterator
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from gcs_tools.cli import main
+from gcs_tools.cli import UsageError, float32_text, main, parse_parm
+from gcs_tools.connection import (
+    COPTER_MODES,
+    Telemetry,
+    euler_to_quaternion,
+    mavlink,
+    mode_name,
+    mode_number,
+)
 from gcs_tools.missionfiles import parse_plan, read_mission
 
 INSTANCE = "64"
@@ -239,3 +251,59 @@ def test_mission_refusals_and_bad_files(url, tmp_path):
     assert done.returncode == 2
     assert done.stderr == f"gcs: {bad}:2: expected 12 fields, got 10: " \
                           f"'0\\t0\\t0\\t16\\t0\\t0\\t0\\t0\\t1\\t2'\n"
+
+
+# ------------------------------------------------------------------ in-process units
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(-90, 90), st.floats(-89, 89), st.floats(-180, 180))
+def test_euler_to_quaternion_matches_pymavlink(roll, pitch, yaw):
+    from pymavlink.quaternion import QuaternionBase
+
+    q = euler_to_quaternion(roll, pitch, yaw)
+    expected = QuaternionBase([math.radians(roll), math.radians(pitch), math.radians(yaw)]).q
+    assert math.isclose(sum(c * c for c in q), 1.0, abs_tol=1e-12)
+    assert all(math.isclose(a, b, abs_tol=1e-9) for a, b in zip(q, expected))
+
+
+def test_mode_names_and_numbers():
+    assert [mode_number(n) for n in ("guided", "LAND", "20")] == [4, 9, 20]
+    assert all(mode_number(mode_name(v)) == v for v in COPTER_MODES.values())
+    assert mode_name(12) == "MODE(12)"
+    with pytest.raises(ValueError, match="unknown ArduCopter mode 'HOVER'"):
+        mode_number("HOVER")
+
+
+def test_telemetry_joins_chunked_statustext_and_keeps_refusal_texts():
+    t = Telemetry()
+    long_text = "PreArm: " + "x" * 60
+    t.update(mavlink.MAVLink_statustext_message(2, long_text[:50].encode(), 7, 0), 1.0)
+    assert t.last_text is None  # a full chunk: more follow
+    t.update(mavlink.MAVLink_statustext_message(2, long_text[50:].encode(), 7, 1), 1.1)
+    t.update(mavlink.MAVLink_statustext_message(6, b"Arming motors", 0, 0), 1.2)
+    assert t.last_text.text == "Arming motors"
+    assert t.texts_since(1.0) == [long_text]  # INFO is not a reason
+    assert t.texts_since(1.2) == []
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(width=32, allow_nan=False, allow_infinity=False))
+def test_float32_text_reads_back_to_the_same_float32(value):
+    text = float32_text(value)
+    assert struct.pack("<f", float(text)) == struct.pack("<f", value)
+    assert len(text) <= 16
+
+
+def test_parm_parsing_and_its_errors():
+    text = "# comment\nANGLE_MAX,3000\n\nPSC_POSZ_P 1.5  # trailing\n"
+    assert parse_parm(text, "a.parm") == [("ANGLE_MAX", 3000.0, 2), ("PSC_POSZ_P", 1.5, 4)]
+    with pytest.raises(UsageError) as caught:
+        parse_parm("A,1,2\nB,nan\nTHIS_NAME_IS_TOO_LONG,1\nC,x\n", "b.parm")
+    assert str(caught.value).splitlines() == [
+        "b.parm:1: expected NAME,VALUE: 'A,1,2'",
+        "b.parm:2: B: not a finite number: 'nan'",
+        "b.parm:3: bad parameter name 'THIS_NAME_IS_TOO_LONG': 1..16 printable characters, "
+        "no spaces",
+        "b.parm:4: C: not a finite number: 'x'",
+    ]
