@@ -266,12 +266,13 @@ class Firmware:
             m, (ox, oy, oz) = mag[-1], self.compass_offsets
             f = m.field_gauss
             self.ahrs.update_mag(MagSample(m.t_us, (f[0] + ox, f[1] + oy, f[2] + oz)))
+        ahrs, altitude, position = self.ahrs, self.altitude, self.position
         for sample in s.imu.read():
-            self.ahrs.update_imu(sample)
-            est = self.ahrs.estimate()
-            self.altitude.update_accel(sample.t_us, -est.accel_ned[2])
+            ahrs.update_imu(sample)
+            an, ae, ad = ahrs.accel_ned
+            altitude.update_accel(sample.t_us, -ad)
             if self.origin is not None:
-                self.position.update_accel(sample.t_us, est.accel_ned[0], est.accel_ned[1])
+                position.update_accel(sample.t_us, an, ae)
         for sample in s.baro.read():
             self.altitude.update_baro(sample)
         for fix in s.gps.read():

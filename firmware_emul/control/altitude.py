@@ -94,10 +94,12 @@ class AltitudeController:
     def update_climb(self, climb_target: float, climb_rate: float, accel_up: float,
                      roll: float, pitch: float, dt: float, limit: bool = False) -> ThrustDemand:
         """Climb-rate mode (pilot input): thrust that holds ``climb_target`` [m/s, up]."""
-        for name, v in (("climb_target", climb_target), ("climb_rate", climb_rate),
-                        ("accel_up", accel_up), ("roll", roll), ("pitch", pitch)):
-            if not math.isfinite(v):
-                raise ValueError(f"altitude controller input {name} must be finite, got {v!r}")
+        if not math.isfinite(climb_target + climb_rate + accel_up + roll + pitch):
+            for name, v in (("climb_target", climb_target), ("climb_rate", climb_rate),
+                            ("accel_up", accel_up), ("roll", roll), ("pitch", pitch)):
+                if not math.isfinite(v):
+                    raise ValueError(f"altitude controller input {name} must be finite, "
+                                     f"got {v!r}")
         g, af = self.gains, self.airframe
         climb_t = max(-g.pilot_speed_dn, min(g.pilot_speed_up, climb_target))
         accel_t = g.psc_velz_p * (climb_t - climb_rate)

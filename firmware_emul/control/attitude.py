@@ -175,10 +175,11 @@ class AttitudeController:
     ) -> TorqueDemand:
         """Torques that drive ``state`` to ``target`` over one step of dt [s]. ``limit`` is
         the mixer's (roll, pitch, yaw) saturation flags of the previous step."""
-        for name in ("roll", "pitch", "yaw", "yaw_rate"):
-            v = getattr(target, name)
-            if not math.isfinite(v):
-                raise ValueError(f"attitude target {name} must be finite, got {v!r}")
+        if not math.isfinite(target.roll + target.pitch + target.yaw + target.yaw_rate):
+            for name in ("roll", "pitch", "yaw", "yaw_rate"):
+                v = getattr(target, name)
+                if not math.isfinite(v):
+                    raise ValueError(f"attitude target {name} must be finite, got {v!r}")
         if self.gains.structure == "paper":
             return self._update_paper(target, state, dt, limit)
         g = self.gains
@@ -208,10 +209,9 @@ class AttitudeController:
     ) -> TorqueDemand:
         """The rate loop alone (ACRO, or the cascade's inner loop): body-rate target and
         measured rates (p, q, r) [rad/s, FRD] -> torques [N m, FRD]."""
-        for v in (*rate_target, *rates):
-            if not math.isfinite(v):
-                raise ValueError(f"rates must be finite: target={rate_target!r}, "
-                                 f"measured={rates!r}")
+        if not math.isfinite(sum(rate_target) + sum(rates)):  # a NaN or inf in any
+            raise ValueError(f"rates must be finite: target={rate_target!r}, "
+                             f"measured={rates!r}")
         af = self.airframe
         pr, pp, py = self._rate_pids
         alpha_x = pr.update(rate_target[0], rates[0], dt, limit[0])

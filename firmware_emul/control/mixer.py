@@ -108,9 +108,10 @@ class Mixer:
     def mix(self, thrust: float, tx: float, ty: float, tz: float) -> MixerOutput:
         """Commands for total thrust ``thrust`` [N] and torque demands (tx, ty, tz) [N m] about
         the FRD body axes."""
-        for name, v in (("thrust", thrust), ("tx", tx), ("ty", ty), ("tz", tz)):
-            if not math.isfinite(v):
-                raise ValueError(f"mixer input {name} must be finite, got {v!r}")
+        if not math.isfinite(thrust + tx + ty + tz):  # a NaN or inf in any of them
+            for name, v in (("thrust", thrust), ("tx", tx), ("ty", ty), ("tz", tz)):
+                if not math.isfinite(v):
+                    raise ValueError(f"mixer input {name} must be finite, got {v!r}")
         # FRD -> BF (FLU), sitl.frames convention
         tau_x, tau_y, tau_z = tx, -ty, -tz
         coll = thrust * self._k_thrust  # T / 4b

@@ -94,6 +94,8 @@ class Pid:
         self._prev_measurement = 0.0
         self._derivative = 0.0
         self._started = False
+        self._dt = -1.0  # the dt the cached filter factors are for
+        self._alpha_e = self._alpha_d = 1.0
 
     def update(
         self,
@@ -109,11 +111,14 @@ class Pid:
         flag): the integrator may then only shrink. ``feed_forward`` is added to the output
         before the output limit.
         """
-        if not (math.isfinite(target) and math.isfinite(measurement)):
+        if not math.isfinite(target + measurement):  # a NaN or inf in either
             raise ValueError(f"PID input must be finite: target={target!r}, "
                              f"measurement={measurement!r}")
-        check_dt(dt)
         g = self.gains
+        if dt != self._dt:  # the loop rate is fixed: the filter factors are computed once
+            check_dt(dt)
+            self._alpha_e, self._alpha_d = lowpass_alpha(g.flte, dt), lowpass_alpha(g.fltd, dt)
+            self._dt = dt
         raw_error = target - measurement
         if self.angle_wrap:
             raw_error = wrap_pi(raw_error)
@@ -124,7 +129,7 @@ class Pid:
             self._derivative = 0.0
             self._started = True
         else:
-            self._error += lowpass_alpha(g.flte, dt) * (raw_error - self._error)
+            self._error += self._alpha_e * (raw_error - self._error)
             if g.d_on_measurement:
                 change = measurement - self._prev_measurement
                 if self.angle_wrap:
@@ -132,7 +137,7 @@ class Pid:
                 rate = -change / dt
             else:
                 rate = (self._error - self._prev_error) / dt
-            self._derivative += lowpass_alpha(g.fltd, dt) * (rate - self._derivative)
+            self._derivative += self._alpha_d * (rate - self._derivative)
         error = self._error
         self._prev_error = error
         self._prev_measurement = measurement

@@ -212,7 +212,7 @@ class MahonyFilter:
         """One IMU sample: gyro [rad/s, FRD], specific force [m/s^2, FRD]."""
         gx, gy, gz = sample.gyro
         fx, fy, fz = sample.accel
-        if not all(math.isfinite(c) for c in (gx, gy, gz, fx, fy, fz)):
+        if not math.isfinite(gx + gy + gz + fx + fy + fz):  # a NaN or inf in any of them
             raise ValueError(f"IMU sample must be finite: gyro={sample.gyro!r}, "
                              f"accel={sample.accel!r}")
         g = self.gains
@@ -319,6 +319,12 @@ class MahonyFilter:
                               or self._yaw_err > g.converged_yaw):
             return False
         return True
+
+    @property
+    def accel_ned(self) -> Vec3:
+        """The vehicle's acceleration [m/s^2, NED] from the last IMU sample (the estimate's
+        ``accel_ned``, without building the whole estimate: read at every IMU sample)."""
+        return self._accel_ned
 
     def estimate(self) -> AttitudeEstimate:
         """The current estimate (all zeros and not converged before the first sample)."""
