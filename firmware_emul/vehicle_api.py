@@ -116,6 +116,8 @@ class Telemetry:
     ekf_flags: int  # EKF_STATUS_FLAGS bits
     estimator_variances: tuple[float, float, float, float, float]  # vel, pos_h, pos_v, mag, terr
     truth: TruthSample | None  # the physics' own state (SIMSTATE), when the link carries it
+    fence_enabled: bool = False
+    fence_breached: bool = False
 
 
 @dataclass(frozen=True, slots=True)

@@ -153,3 +153,29 @@ def test_rates_are_per_link() -> None:
     finally:
         rig.close()
         second.close()
+
+
+def test_geofence_bits_follow_the_fence(rig: Rig) -> None:
+    geofence = 0x100000
+    rig.run(600)
+    status = [m for m in rig.received if m.get_type() == "SYS_STATUS"][-1]
+    assert status.onboard_control_sensors_health & geofence  # no fence: healthy, as ArduPilot
+    assert not status.onboard_control_sensors_present & geofence
+    rig.vehicle.state = replace(rig.vehicle.state, fence_enabled=True, fence_breached=True)
+    rig.clear()
+    rig.run(600)
+    status = [m for m in rig.received if m.get_type() == "SYS_STATUS"][-1]
+    assert status.onboard_control_sensors_present & geofence
+    assert not status.onboard_control_sensors_health & geofence
+
+
+def test_the_same_statustext_twice_in_one_tick_is_sent_once(rig: Rig) -> None:
+    rig.clear()
+    rig.server.now_us = rig.now_us
+    rig.server.statustext(4, "Mode change to BRAKE failed: not implemented")
+    rig.server.statustext(2, "Mode change to BRAKE failed: not implemented")
+    rig.server.statustext(4, "another text")
+    rig.drain()
+    texts = [m.text for m in rig.received if m.get_type() == "STATUSTEXT"]
+    assert texts == ["Mode change to BRAKE failed: not implemented", "another text"]
+    assert rig.server.stats["statustext_duplicate"] == 1

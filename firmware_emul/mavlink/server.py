@@ -97,6 +97,7 @@ class MavlinkServer:
         self._telemetry: Telemetry | None = None
         self._telemetry_observers: list[TelemetryObserver] = []
         self._statustext_id = 0
+        self._last_statustext: tuple | None = None
 
         self.signing = SigningService(self, signing_key_file)
         self.heartbeat = HeartbeatService(self)
@@ -227,7 +228,15 @@ class MavlinkServer:
             self.tlog.write(self.now_us, frame)
 
     def statustext(self, severity: int, text: str, to: Source | None = None) -> None:
-        """STATUSTEXT (MAV_SEVERITY ``severity``); texts over 50 characters go in chunks."""
+        """STATUSTEXT (MAV_SEVERITY ``severity``); texts over 50 characters go in chunks.
+
+        The same text to the same peers twice in one tick is sent once: a refused command's
+        reason comes both from the vehicle's own messages and from the command handler."""
+        key = (self.now_us, text, to)
+        if key == self._last_statustext:
+            self.stats["statustext_duplicate"] += 1
+            return
+        self._last_statustext = key
         encoded = text.encode("utf-8", errors="replace")
         if len(encoded) <= STATUSTEXT_CHUNK:
             self.send(self.mav.statustext_encode(severity, encoded), to)

@@ -120,6 +120,14 @@ def _sensor_bits(t: Telemetry) -> tuple[int, int, int]:
             enabled |= bit
         if flags[2]:
             healthy |= bit
+    # ArduPilot reports the geofence healthy whenever it is not breached, fence or no fence
+    # (MAVProxy announces "fence breach" otherwise).
+    geofence = mavlink2.MAV_SYS_STATUS_GEOFENCE
+    if t.fence_enabled:
+        present |= geofence
+        enabled |= geofence
+    if not t.fence_breached:
+        healthy |= geofence
     prearm = mavlink2.MAV_SYS_STATUS_PREARM_CHECK
     present |= prearm
     enabled |= prearm
