@@ -413,3 +413,33 @@ def test_connect_refuses_disturb_steps():
     s = parse_scenario(scenario("[[step]]\ndisturb = { torque = [1, 0, 0], duration = 1 }"))
     with pytest.raises(ScenarioError, match="--connect"):
         fly(s, connect="udpin:127.0.0.1:1")
+
+
+def test_attitude_and_goto_steps_fly_the_vehicle():
+    s = parse_scenario(scenario("""
+[[step]]
+mode = "GUIDED"
+[[step]]
+arm = true
+[[step]]
+takeoff = 3.0
+[[step]]
+expect = "relative_alt"
+between = [2.7, 3.3]
+within = 10
+[[step]]
+attitude = { roll = 10.0, pitch = 0.0, yaw = 0.0, thrust = 0.5 }
+for = 2.0
+[[step]]
+expect = "roll"
+between = [8.0, 12.0]
+[[step]]
+goto = { north = 0.0, east = 0.0, alt = 3.0 }
+[[step]]
+expect = "roll"
+between = [-3.0, 3.0]
+within = 3.0
+"""))
+    flight = fly(s)
+    assert flight.ok, [(r.step.label, r.outcome, r.message) for r in flight.results]
+    assert "40 SET_ATTITUDE_TARGET at 20 Hz" in flight.results[4].message
