@@ -118,6 +118,7 @@ class Telemetry:
     truth: TruthSample | None  # the physics' own state (SIMSTATE), when the link carries it
     fence_enabled: bool = False
     fence_breached: bool = False
+    mission_count: int = 0  # items of the stored mission (item 0 is home)
 
 
 @dataclass(frozen=True, slots=True)

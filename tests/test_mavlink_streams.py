@@ -179,3 +179,17 @@ def test_the_same_statustext_twice_in_one_tick_is_sent_once(rig: Rig) -> None:
     texts = [m.text for m in rig.received if m.get_type() == "STATUSTEXT"]
     assert texts == ["Mode change to BRAKE failed: not implemented", "another text"]
     assert rig.server.stats["statustext_duplicate"] == 1
+
+
+def test_mission_current_reports_the_total_and_the_state(rig: Rig) -> None:
+    rig.vehicle.state = replace(rig.vehicle.state, mission_count=5, mission_current=2,
+                                custom_mode=3)
+    rig.clear()
+    rig.run(600)
+    current = [m for m in rig.received if m.get_type() == "MISSION_CURRENT"][-1]
+    assert (current.seq, current.total, current.mission_state) == (2, 5, 3)
+    rig.vehicle.state = replace(rig.vehicle.state, mission_current=5)
+    rig.clear()
+    rig.run(600)
+    current = [m for m in rig.received if m.get_type() == "MISSION_CURRENT"][-1]
+    assert (current.seq, current.total, current.mission_state) == (4, 5, 5)

@@ -304,7 +304,16 @@ MODE_AUTO = 3
 
 
 def _mission_current(mav: MAVLink, t: Telemetry, now_us: int) -> MAVLinkMessage:
-    return mav.mission_current_encode(_int(t.mission_current, 0, 65535), 0, 0,
+    # MISSION_STATE: 1 no mission, 2 not started, 3 active, 5 complete
+    count = t.mission_count
+    if count <= 1:
+        state = 1
+    elif t.mission_current >= count:
+        state = 5
+    else:
+        state = 3 if t.custom_mode == MODE_AUTO else 2
+    return mav.mission_current_encode(_int(min(t.mission_current, max(count - 1, 0)), 0, 65535),
+                                      _int(count, 0, 65535), state,
                                       1 if t.custom_mode == MODE_AUTO else 0)
 
 
