@@ -273,7 +273,7 @@ class InProcessVehicle:
                  pace: Callable[[float], None] | None = None) -> None:
         from firmware_emul.mavlink.dialect import mavlink2
         from firmware_emul.sim import InProcessSim
-        from sitl.physics_process import TRUTH_COLUMNS, TRUTH_PERIOD_US, _truth_row
+        from sitl.physics_process import TRUTH_COLUMNS, TRUTH_PERIOD_US, truth_row
 
         self.link = MemoryLink()
         self.sim = InProcessSim(world=world_config_of(spec), params=param_store_of(spec),
@@ -285,14 +285,14 @@ class InProcessVehicle:
         self._parser.robust_parsing = True
         self._pace = pace
         self._truth: TextIO | None = None
-        self._truth_row = _truth_row
+        self.truth_row = truth_row
         self._truth_period_us = TRUTH_PERIOD_US
         self._next_row_us = 0
         if log_dir is not None:
             Path(log_dir).mkdir(parents=True, exist_ok=True)
             self._truth = open(Path(log_dir) / "truth.csv", "w", newline="")  # noqa: SIM115
             self._truth.write(",".join(TRUTH_COLUMNS) + "\n")
-            self._truth.write(_truth_row(self.sim.world))
+            self._truth.write(truth_row(self.sim.world))
             self._next_row_us = TRUTH_PERIOD_US
 
     @property
@@ -305,7 +305,7 @@ class InProcessVehicle:
         sim.loop.exchange()
         t_us = sim.t_us
         if self._truth is not None and t_us >= self._next_row_us:
-            self._truth.write(self._truth_row(sim.world))
+            self._truth.write(self.truth_row(sim.world))
             while self._next_row_us <= t_us:
                 self._next_row_us += self._truth_period_us
         if self._pace is not None:

@@ -55,7 +55,8 @@ def hello_for(config: WorldConfig, exchange_period_us: int = DEFAULT_EXCHANGE_PE
                  sysid=1 + instance if sysid is None else sysid)
 
 
-def _truth_row(world: World) -> str:
+def truth_row(world: World) -> str:
+    """One truth.csv line (TRUTH_COLUMNS) of the world now, shortest round-trip float text."""
     return ",".join(map(repr, (world.t_us / 1e6, *world.outputs(), *world.rotor_speeds))) + "\n"
 
 
@@ -112,7 +113,7 @@ def run_physics(config: WorldConfig, link: PhysicsLink, duration_s: float | None
         next_row_us = 0
         if truth is not None:
             truth.write(",".join(TRUTH_COLUMNS) + "\n")
-            truth.write(_truth_row(world))
+            truth.write(truth_row(world))
             next_row_us = TRUTH_PERIOD_US
         wall0 = clock()
         t0_us = world.t_us
@@ -120,7 +121,7 @@ def run_physics(config: WorldConfig, link: PhysicsLink, duration_s: float | None
             while end_us is None or world.t_us < end_us:
                 lockstep.exchange()
                 if truth is not None and world.t_us >= next_row_us:
-                    truth.write(_truth_row(world))
+                    truth.write(truth_row(world))
                     while next_row_us <= world.t_us:
                         next_row_us += TRUTH_PERIOD_US
                 if speedup is not None:
