@@ -22,6 +22,7 @@ from gcs_tools.connection import DEFAULT_URL, GcsError
 from gcs_tools.junit import write_junit
 from gcs_tools.runner import PASS, FlightResult, fly
 from gcs_tools.scenario import Scenario, ScenarioError, load_scenario
+from sitl import argtypes
 
 
 def summary_table(flight: FlightResult) -> str:
@@ -46,28 +47,6 @@ def summary_table(flight: FlightResult) -> str:
     return "\n".join(lines)
 
 
-def _speedup(text: str) -> float | None:
-    if text == "max":
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number or 'max'")
-    return value
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a seed (an integer >= 0)")
-    return value
-
-
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``fly`` subcommand to the `gcs` parser's subparsers."""
     p = subparsers.add_parser(
@@ -79,8 +58,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--junit", metavar="FILE", help="write JUnit XML (one testcase per check)")
     p.add_argument("--log", metavar="DIR", help="keep truth.csv and flight.tlog in DIR "
                    "(DIR/<scenario> when flying several)")
-    p.add_argument("--seed", type=_seed, help="override [vehicle] seed")
-    p.add_argument("--speedup", type=_speedup, default=argparse.SUPPRESS, metavar="X|max",
+    p.add_argument("--seed", type=argtypes.seed, help="override [vehicle] seed")
+    p.add_argument("--speedup", type=argtypes.speedup, default=argparse.SUPPRESS, metavar="X|max",
                    help="override [vehicle] speedup (simulated s per wall s)")
     p.add_argument("--connect", dest="fly_connect", metavar="URL",
                    help="fly a vehicle already running (wall time, not deterministic)")
