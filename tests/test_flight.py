@@ -128,6 +128,7 @@ class Hover:
 
     seconds: float
     altitude_dev_max: float
+    altitude_dev_from_mean_max: float
     baro_drift_max: float
     firmware_altitude_dev_max: float
     lean_max_deg: float
@@ -141,7 +142,8 @@ def fly_hover(sim: InProcessSim, seconds: float) -> Hover:
     """ALT_HOLD, sticks centred (no pilot input), 2 s to settle, then ``seconds`` measured.
 
     ``altitude_dev_max`` is the true altitude's largest excursion from its value at the
-    start of the window. The barometer's own drift (the world's pressure-bias random walk,
+    start of the window (``altitude_dev_from_mean_max``: from its mean over the window). The
+    barometer's own drift (the world's pressure-bias random walk,
     0.2 Pa/sqrt(s) by default: about 9 cm 1-sigma over 30 s) moves the altitude the firmware
     holds and no firmware can see it; ``baro_drift_max`` is its largest excursion [m] and
     ``firmware_altitude_dev_max`` the true excursion with that drift taken out (what the
@@ -163,8 +165,10 @@ def fly_hover(sim: InProcessSim, seconds: float) -> Hover:
         lean.append(math.degrees(max(abs(roll), abs(pitch))))
         dyaw.append(math.degrees(abs(wrap_pi(yaw - yaw0))))
         errors.append(tilt_error_deg(sim))
+    mean_dz = statistics.fmean(dz)
     return Hover(
-        seconds, max(map(abs, dz)), max(map(abs, drift)), max(map(abs, fw_dz)), max(lean),
+        seconds, max(map(abs, dz)), max(abs(d - mean_dz) for d in dz), max(map(abs, drift)),
+        max(map(abs, fw_dz)), max(lean),
         rms(lean), max(dyaw), rms(errors), max(errors),
     )
 
