@@ -58,7 +58,8 @@ GROUPS = (  # (label, path fragment) for the profile summary, first match wins
     ("mode logic (flight.py)", "firmware_emul/flight.py"),
     ("vehicle (arming, land detector, failsafes)", "firmware_emul/vehicle/"),
     ("firmware.py (tasks)", "firmware_emul/firmware.py"),
-    ("sitl (frames, samples)", "/sitl/"),
+    ("sitl.frames (conventions, both sides)", "/sitl/frames.py"),
+    ("sitl physics and sensor models", "/sitl/"),
     ("Python built-ins and stdlib", ""),
 )
 
