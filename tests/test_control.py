@@ -262,7 +262,7 @@ def test_altitude_closed_loop_with_mass_error():
     assert abs(v) < 0.02
     assert peak_climb <= 2.5 + 0.1
     climb = AltitudeController().update_climb(-5.0, 0.0, 0.0, 0.0, 0.0, dt)
-    assert climb.climb_target == pytest.approx(-1.5)  # PILOT_SPEED_DN
+    assert climb.climb_target == pytest.approx(-2.5)  # PILOT_SPEED_DN (0 = PILOT_SPEED_UP)
 
 
 def test_altitude_climb_feed_forward():

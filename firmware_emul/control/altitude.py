@@ -36,7 +36,7 @@ class AltitudeGains:
     psc_accz_imax: float = ap(3.0, "PSC_ACCZ_IMAX")
     psc_accz_flte: float = ap(20.0, "PSC_ACCZ_FLTE")
     pilot_speed_up: float = ap(2.5, "PILOT_SPEED_UP", CM)
-    pilot_speed_dn: float = ap(1.5, "PILOT_SPEED_DN", CM)
+    pilot_speed_dn: float = ap(2.5, "PILOT_SPEED_DN", CM)
     pilot_accel_z: float = ap(2.5, "PILOT_ACCEL_Z", CM)
     min_tilt_cos: float = 0.5
     """Floor of cos(roll) cos(pitch) in the tilt compensation (at most 2x thrust boost)."""

@@ -60,8 +60,8 @@ class AttitudeFilterGains:
     """Mahony filter tuning (SI units).
 
     Attributes:
-        ahrs_rp_p: tilt correction gain Kp [1/s] (ArduPilot AHRS_RP_P) (default 1.0)
-        ahrs_yaw_p: heading correction gain Kp_yaw [1/s] (AHRS_YAW_P) (default 0.5)
+        ahrs_rp_p: tilt correction gain Kp [1/s] (ArduPilot AHRS_RP_P) (default 0.3)
+        ahrs_yaw_p: heading correction gain Kp_yaw [1/s] (AHRS_YAW_P) (default 0.3)
         ki: gyro-bias integral gain Ki [1/s^2] (default 0.1)
         kp_align: both proportional gains during the alignment period [1/s] (default 10)
         align_time_s: alignment period after the first sample [s] (default 2)
@@ -83,8 +83,8 @@ class AttitudeFilterGains:
         gravity: g [m/s^2] (default 9.81)
     """
 
-    ahrs_rp_p: float = ap(1.0, "AHRS_RP_P")
-    ahrs_yaw_p: float = ap(0.5, "AHRS_YAW_P")
+    ahrs_rp_p: float = ap(0.3, "AHRS_RP_P")
+    ahrs_yaw_p: float = ap(0.3, "AHRS_YAW_P")
     ki: float = 0.1
     kp_align: float = 10.0
     align_time_s: float = 2.0
