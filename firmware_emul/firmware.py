@@ -45,6 +45,7 @@ from firmware_emul.vehicle.failsafe import (
     SensorFailsafeConfig,
     SensorLinkFailsafe,
 )
+from firmware_emul.vehicle.fence import Fence, FenceConfig, zones_from_items
 from firmware_emul.vehicle.land_detector import LandDetector, LandDetectorConfig, landed_state
 from firmware_emul.vehicle.modes import Mode, ModeManager, mode_info, system_status
 from firmware_emul.vehicle.param_defs import default_store
@@ -67,6 +68,9 @@ MAV_SEVERITY_INFO = 6
 #: Modes whose vertical demand is a climb rate (their altitude target follows the vehicle
 #: while it sits on the ground).
 CLIMB_RATE_MODES = (Mode.STABILIZE, Mode.ALT_HOLD, Mode.LOITER, Mode.GUIDED_NOGPS)
+
+#: Parameters only the MAVLink layer reads (stream rates): changing one rebuilds nothing here.
+MAVLINK_ONLY_PREFIXES = ("SR0_", "SR1_", "SR2_")
 
 #: A pilot input (RC override / MANUAL_CONTROL) older than this is dropped [us].
 PILOT_INPUT_TIMEOUT_US = 1_000_000
@@ -131,6 +135,7 @@ class Firmware:
         self.gcs_failsafe = GcsFailsafe()
         self.battery_failsafe = BatteryFailsafe()
         self.sensor_failsafe = SensorLinkFailsafe()
+        self.fence = Fence()
         self._apply_params()
         self._texts: list[tuple[int, str]] = []
         self.motors: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
@@ -201,6 +206,7 @@ class Firmware:
         self.gcs_failsafe.set_config(GcsFailsafeConfig.from_params(p))
         self.battery_failsafe.set_config(BatteryFailsafeConfig.from_params(p))
         self.sensor_failsafe.set_config(SensorFailsafeConfig.from_params(p))
+        self.fence.config = FenceConfig.from_params(p)
         limits = NavLimits(
             angle_max=p.as_float("ANGLE_MAX") * math.pi / 18000.0,
             wpnav_speed=p.as_float("WPNAV_SPEED") / 100.0,
@@ -227,7 +233,10 @@ class Firmware:
 
     def _param_changed(self, name: str, value: object) -> None:
         """A parameter changed: rebuild what depends on it at once (SCHED_LOOP_RATE takes
-        effect at the next boot, as on a real board)."""
+        effect at the next boot, as on a real board). The stream rates (SRn_*) belong to the
+        MAVLink layer: a GCS asking for telemetry must not reset the controllers."""
+        if name.startswith(MAVLINK_ONLY_PREFIXES):
+            return
         self._apply_params()
 
     # -- the physics link ---------------------------------------------------------------------
@@ -353,10 +362,18 @@ class Firmware:
             self.battery_failsafe.check(now, self.battery_voltage, self.consumed_mah, armed,
                                         landed, pos_ok) if self._battery_t_us else None,
             self.sensor_failsafe.check(now, self.last_sensor_us, armed, landed),
+            self._fence_check(armed, landed, pos_ok),
         ]
         for event in events:
             if event is not None:
                 self._failsafe_event(event)
+
+    def _fence_check(self, armed: bool, landed: bool, pos_ok: bool) -> FailsafeEvent | None:
+        """The geofence against the position relative to home and the altitude above it."""
+        nav = self.nav_state()
+        home_n, home_e = self.nav.home_ne
+        north, east = (nav.north - home_n, nav.east - home_e) if pos_ok else (0.0, 0.0)
+        return self.fence.check(north, east, nav.altitude, armed, landed, pos_ok)
 
     def _failsafe_event(self, event: FailsafeEvent) -> None:
         self._text(event.severity, event.message)
@@ -645,11 +662,23 @@ class Firmware:
                 if item.seq > 0 and item.command not in AUTO_COMMANDS:
                     self._text(MAV_SEVERITY_WARNING,
                                f"Mission: command {item.command} at #{item.seq} not supported")
+        if mission_type == 1:
+            try:
+                self.fence.zones = zones_from_items(items, self._latlon_to_home_ne)
+            except ValueError as exc:
+                return CommandOutcome(Result.DENIED, f"Fence: {exc}")
         self.missions[mission_type] = list(items)
         if mission_type == 0:
             self.nav.mission = list(items)
             self.nav.mission_index = 0
         return ACCEPTED
+
+    def _latlon_to_home_ne(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+        """North/east [m] of a point from home (from the origin until home is set)."""
+        ref = self.home or self.origin
+        if ref is None:
+            raise ValueError("no home or origin yet to place the fence")
+        return local_tangent_plane(lat_deg, lon_deg, ref[0], ref[1])
 
     def mission(self, mission_type: int) -> list[MissionItem]:
         return list(self.missions.get(mission_type, []))
@@ -714,7 +743,7 @@ class Firmware:
                      max(0, min(100, round(100.0 * (1.0 - self.consumed_mah / capacity)))))
         mode = self.modes.mode
         failsafe = (self.gcs_failsafe.active or self.battery_failsafe.active
-                    or self.sensor_failsafe.active)
+                    or self.sensor_failsafe.active or self.fence.active)
         landing = mode_info(mode).is_landing or self.nav.landing
         flags = EKF_FLAGS_ATTITUDE if att.converged else 0
         if nav.position_valid:
@@ -745,7 +774,8 @@ class Firmware:
             alt_error_m=(self.nav.target_alt or alt.altitude) - alt.altitude,
             rc_channels=self.rc_channels, ekf_flags=flags,
             estimator_variances=(pos.vel_std, pos.pos_std, 0.1, 0.05, 0.0),
-            truth=self.truth,
+            truth=self.truth, fence_enabled=bool(self.fence.config.enable),
+            fence_breached=self.fence.active, mission_count=len(self.missions[0]),
         )
 
 

@@ -84,3 +84,25 @@ def test_config_from_the_parameter_store():
     store.set("FENCE_ALT_MAX", 40)
     config = FenceConfig.from_params(store)
     assert config.enable == 1 and config.alt_max == 40.0 and config.types == 3
+
+
+def test_a_breach_in_flight_switches_to_rtl_and_reports_it():
+    from firmware_emul.sim import InProcessSim
+    from firmware_emul.vehicle.modes import Mode
+
+    store = default_store()
+    store.set("FENCE_ENABLE", 1)
+    store.set("FENCE_ALT_MAX", 12)
+    store.set("RTL_ALT", 500)
+    sim = InProcessSim(params=store)
+    fw = sim.firmware
+    sim.run_until(lambda s: fw.set_mode(Mode.GUIDED).ok, 20.0)
+    sim.run_until(lambda s: fw.arm().ok, 20.0)
+    assert fw.takeoff(20.0).ok
+    assert sim.run_until(lambda s: fw.modes.mode == Mode.RTL, 30.0)
+    texts = [t for _, t in fw.statustexts()]
+    assert "Fence breached: altitude; RTL" in texts
+    telemetry = fw.telemetry()
+    assert telemetry.fence_enabled and telemetry.fence_breached
+    assert telemetry.system_status == 5  # CRITICAL while breached
+    assert 11.0 < telemetry.relative_alt_m < 14.0
