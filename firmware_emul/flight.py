@@ -226,6 +226,9 @@ class Navigator:
             if mode == Mode.GUIDED_NOGPS:
                 return replace(self._hold(nav), roll=0.0, pitch=0.0)
             return self._hold(nav)
+        if mode == Mode.BRAKE:
+            # Stop where the mode was entered and hold there (position and altitude).
+            return self._hold(nav)
         if mode == Mode.LAND:
             return self._land(nav)
         if mode == Mode.RTL:

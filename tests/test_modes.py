@@ -51,11 +51,11 @@ def test_ardupilot_mode_numbers() -> None:
 
 def test_mode_properties() -> None:
     for m in (Mode.STABILIZE, Mode.ALT_HOLD, Mode.GUIDED, Mode.GUIDED_NOGPS, Mode.LOITER,
-              Mode.LAND, Mode.RTL, Mode.AUTO):
+              Mode.LAND, Mode.RTL, Mode.AUTO, Mode.BRAKE):
         assert m in IMPLEMENTED_MODES
     assert Mode.ACRO not in IMPLEMENTED_MODES
     assert {m for m in IMPLEMENTED_MODES if MODES[m].requires_position} == {
-        Mode.GUIDED, Mode.LOITER, Mode.RTL, Mode.AUTO
+        Mode.GUIDED, Mode.LOITER, Mode.RTL, Mode.AUTO, Mode.BRAKE
     }
     not_armable = {m for m in Mode if not MODES[m].allows_arming}
     assert not_armable == {Mode.AUTO, Mode.RTL, Mode.CIRCLE, Mode.LAND, Mode.FLIP,

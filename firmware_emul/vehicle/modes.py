@@ -103,7 +103,7 @@ MODES: MappingProxyType[int, ModeInfo] = MappingProxyType({
         _info(Mode.FLIP,         False, False, False, False),
         _info(Mode.AUTOTUNE,     False, False, False, False),
         _info(Mode.POSHOLD,      False, True,  True,  True),
-        _info(Mode.BRAKE,        False, True,  False, True),
+        _info(Mode.BRAKE,        True,  True,  False, True),
         _info(Mode.THROW,        False, True,  True,  False),
         _info(Mode.GUIDED_NOGPS, True,  False, True,  False),
         _info(Mode.SMART_RTL,    False, True,  False, True,  landing=True),

@@ -10,7 +10,6 @@ MAVSDK's own command timeouts (0.5 s of wall time, 3 tries) apply to every call.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
 import time
 from collections.abc import AsyncIterator, Callable
@@ -27,9 +26,8 @@ from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
 from mavsdk.asyncio.plugins.mission import MissionAsync  # noqa: E402
 from mavsdk.asyncio.plugins.offboard import OffboardAsync  # noqa: E402
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
-from mavsdk.plugins.action import ActionError  # noqa: E402
 from mavsdk.plugins.mission import MissionItem, MissionPlan  # noqa: E402
-from mavsdk.plugins.offboard import Attitude, OffboardError  # noqa: E402
+from mavsdk.plugins.offboard import Attitude  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode  # noqa: E402
 
 pytestmark = pytest.mark.interop
@@ -125,10 +123,8 @@ async def fly(vehicle: RunningVehicle) -> None:
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, HOVER_THRUST))
         await first_that(telemetry.subscribe_attitude_euler(), lambda e: abs(e.roll_deg) < 1.5,
                          "offboard attitude: level again")
-        # Offboard.stop() ends the 20 Hz setpoints, then asks for BRAKE, which the firmware
-        # refuses (test_mavsdk_hold_brake pins that gap); the mission below leaves GUIDED.
-        with contextlib.suppress(OffboardError):
-            await offboard.stop()
+        # Offboard.stop() ends the 20 Hz setpoints, then asks for BRAKE.
+        await offboard.stop()
         assert not await offboard.is_active()
 
         # MAVSDK uploads the plan as it is; ArduPilot keeps item 0 as home and flies from
@@ -191,8 +187,5 @@ async def hold_after_takeoff(vehicle: RunningVehicle) -> None:
                          "HOLD flight mode")
 
 
-@pytest.mark.xfail(strict=True, raises=ActionError,
-                   reason="MAVSDK's Action.hold() and Offboard.stop() ask ArduCopter for BRAKE "
-                          "(mode 17); the firmware refuses it: not implemented")
 def test_mavsdk_hold_brake(start_vehicle: VehicleStarter) -> None:
     asyncio.run(hold_after_takeoff(start_vehicle()))
