@@ -201,10 +201,10 @@ def test_alt_hold_hover_holds_attitude_and_altitude(flight: Flight) -> None:
     assert h.seconds == 30.0
     assert h.lean_max_deg <= 0.5, h
     assert h.yaw_dev_max_deg <= 0.5, h
-    # the firmware's part of the altitude excursion (the baro's own drift taken out)
+    # the true altitude, barometer drift and all, stays within 0.1 m of where the window began
+    assert h.altitude_dev_max <= 0.1, h
+    # and the firmware's own part of it (the barometer's drift taken out) is smaller still
     assert h.firmware_altitude_dev_max <= 0.1, h
-    # the raw truth excursion is at most that plus the barometer's drift
-    assert h.altitude_dev_max <= h.firmware_altitude_dev_max + h.baro_drift_max + 1e-9
 
 
 @pytest.mark.slow

@@ -34,8 +34,10 @@ class BaroParams:
             (datasheet resolution RMS 0.012 mbar at OSR 4096; about 10 cm of altitude).
         pressure_bias_sigma: turn-on pressure offset, 1 sigma [Pa]; 10 (the datasheet's
             absolute accuracy is +-150 Pa; boards are zeroed at boot, so this is left small).
-        pressure_drift_density: pressure random walk [Pa/sqrt(s)]; 0.2 (about 2 Pa, 17 cm,
-            after 100 s; 12 Pa, 1 m, after an hour).
+        pressure_drift_density: pressure random walk [Pa/sqrt(s)]; 0.05 (about 0.3 Pa, 2.3 cm,
+            after 30 s; 3 Pa, 25 cm, after an hour: a slow wander well under the datasheet's
+            long-term stability, as a still room's weather adds; ArduPilot's SITL default
+            drift is 0).
         temperature_noise_std_k: white noise of the temperature reading [K]; 0.01
             (datasheet resolution RMS 0.002 degC, plus self-heating jitter).
         temperature_bias_sigma_k: turn-on temperature offset, 1 sigma [K]; 0.3 (datasheet
@@ -45,7 +47,7 @@ class BaroParams:
     rate_hz: float = 50.0
     pressure_noise_density: float = 1.2 / math.sqrt(50.0)
     pressure_bias_sigma: float = 10.0
-    pressure_drift_density: float = 0.2
+    pressure_drift_density: float = 0.05
     temperature_noise_std_k: float = 0.01
     temperature_bias_sigma_k: float = 0.3
 
