@@ -221,3 +221,15 @@ def test_manual_control_and_rc_override(rig: Rig) -> None:
     assert rig.server.stats["wrong_target"] == 1
     assert rig.vehicle.called("rc_override") == [((1500, 1600, 1000, 0, 65535, 0, 0, 0),)]
     assert rig.server.stats["rc_override_out_of_range"] == 1
+
+
+def test_a_mavlink1_frame_is_accepted_and_answered(rig: Rig) -> None:
+    from pymavlink.dialects.v10 import ardupilotmega as mavlink1
+
+    packer = mavlink1.MAVLink(None, srcSystem=255, srcComponent=190)
+    frame = mavlink1.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(packer)
+    assert frame[0] == 0xFE  # a MAVLink 1 start byte
+    rig.gcs.write(frame)
+    ack = rig.run_until(lambda m: m.get_type() == "COMMAND_ACK" and m.command == 400,
+                        max_ticks=3)[0]
+    assert (ack.result, ack.target_system, ack.target_component) == (0, 255, 190)
