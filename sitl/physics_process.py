@@ -35,7 +35,8 @@ EXIT_INTERRUPTED = 130  #: Ctrl-C (KeyboardInterrupt)
 
 
 class PhysicsLink(Protocol):
-    """A physics-side link: UdpPhysicsLink or InProcessLink."""
+    """A physics-side link: UdpPhysicsLink, ShmPhysicsLink or InProcessLink (the UDP and
+    shared-memory links also have send_frame / receive_answer for the pipelined lockstep)."""
 
     def connect(self, hello: Hello) -> str: ...
 
@@ -63,7 +64,7 @@ def truth_row(world: World) -> str:
 def run_physics(config: WorldConfig, link: PhysicsLink, duration_s: float | None = None,
                 log_dir: str | Path | None = None, speedup: float | None = None, *,
                 exchange_period_us: int = DEFAULT_EXCHANGE_PERIOD_US, instance: int = 0,
-                sysid: int | None = None, err: TextIO | None = None,
+                sysid: int | None = None, pipelined: bool = False, err: TextIO | None = None,
                 clock: Callable[[], float] = time.monotonic,
                 sleep: Callable[[float], None] = time.sleep) -> int:
     """Run the physics main loop; return the process exit code.
@@ -80,6 +81,9 @@ def run_physics(config: WorldConfig, link: PhysicsLink, duration_s: float | None
             Pacing holds absolute deadlines (start + t_sim / speedup), sleeping only between
             exchanges, so delays do not accumulate.
         exchange_period_us, instance, sysid: the rest of the HELLO.
+        pipelined: the pipelined lockstep (sitl.lockstep: each motor command acts one
+            exchange later, while the firmware computes the next one); the same seed gives
+            the same truth.csv over every link, in-process included, with the same setting.
         err: where the reason of a non-zero exit is written (default stderr).
         clock, sleep: wall-clock source and sleep for the pacing (tests replace them).
 
@@ -94,7 +98,7 @@ def run_physics(config: WorldConfig, link: PhysicsLink, duration_s: float | None
         raise ValueError("run_physics needs a WorldConfig with sensors=True")
     out = sys.stderr if err is None else err
     world = World(config)
-    lockstep = Lockstep(world, link, exchange_period_us)
+    lockstep = Lockstep(world, link, exchange_period_us, pipelined)
     hello = hello_for(config, exchange_period_us, instance, sysid)
     truth: TextIO | None = None
     if log_dir is not None:

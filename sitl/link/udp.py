@@ -202,6 +202,8 @@ class UdpPhysicsLink(_Endpoint):
         self.peer_addr: Address | None = None
         self.peer_name = "firmware"
         self.hello: Hello | None = None
+        self._pending: SensorFrame | None = None  # the frame sent and not yet answered
+        self._pending_since = 0.0
 
     def describe_peer(self) -> str:
         """The firmware as reports name it: ``firmware 'NAME' at HOST:PORT``."""
@@ -275,18 +277,30 @@ class UdpPhysicsLink(_Endpoint):
                 f"physics at {_fmt(self.address)} is already flying with "
                 f"{self.describe_peer()}")), addr)
 
-    def handle(self, frame: SensorFrame) -> ActuatorFrame:
-        """Send the frame and return the firmware's answer to it (Lockstep's controller).
-
-        Re-sends every retry interval; raises PeerSilent("firmware 'NAME' at ADDR silent for
-        1.0 s at frame N") after the silence timeout, PeerBye if the firmware says bye."""
-        peer = self.peer_addr
-        if peer is None:
+    def send_frame(self, frame: SensorFrame) -> None:
+        """Send a sensor frame without waiting for its answer (the first half of ``handle``,
+        for the pipelined lockstep); at most one frame waits for its answer at a time."""
+        if self.peer_addr is None:
             raise LinkError("physics link: handle() before a firmware connected (connect())")
+        if self._pending is not None:
+            raise LinkError(f"physics link: frame {frame.frame} sent while frame "
+                            f"{self._pending.frame} waits for its answer")
+        self._send(codec.encode_sensors(frame), self.peer_addr)
+        self._pending = frame
+        self._pending_since = time.monotonic()
+
+    def receive_answer(self) -> ActuatorFrame:
+        """The firmware's answer to the frame sent last (the second half of ``handle``).
+
+        Re-sends the frame every retry interval; raises PeerSilent("firmware 'NAME' at ADDR
+        silent for 1.0 s at frame N") after the silence timeout since the send, PeerBye if
+        the firmware says bye."""
+        frame = self._pending
+        peer = self.peer_addr
+        if frame is None or peer is None:
+            raise LinkError("physics link: receive_answer() without a frame sent")
         number = frame.frame
-        data = codec.encode_sensors(frame)
-        self._send(data, peer)
-        start = time.monotonic()
+        start = self._pending_since
         silent_at = start + self.silence_timeout_s
         retry_at = start + self.retry_interval_s
         resend: bytes | None = None
@@ -308,6 +322,7 @@ class UdpPhysicsLink(_Endpoint):
                 self._refuse_foreign(addr, message)
             elif isinstance(message, ActuatorFrame):
                 if message.frame == number:
+                    self._pending = None
                     return message
                 if message.frame < number:
                     self.stats.late += 1
@@ -321,6 +336,12 @@ class UdpPhysicsLink(_Endpoint):
                 self.stats.late += 1  # re-sent handshake messages overtaken by the run
             else:
                 self._drop("unexpected", f"{type(message).__name__} at frame {number}", addr)
+
+    def handle(self, frame: SensorFrame) -> ActuatorFrame:
+        """Send the frame and return the firmware's answer to it (Lockstep's controller):
+        ``send_frame`` then ``receive_answer``."""
+        self.send_frame(frame)
+        return self.receive_answer()
 
     def close(self, reason: str = "physics stopped") -> None:
         """Say BYE to the firmware (if one connected) and release the socket."""
