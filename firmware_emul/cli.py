@@ -1,7 +1,7 @@
 """The `firmware-emul` command: the flight controller alone, connecting to a physics.
 
-    firmware-emul [--instance N] [--physics HOST:PORT] [--params FILE] [--out udp:HOST:PORT]...
-                  [--log DIR] [--signing-key FILE] [--no-default-links]
+    firmware-emul [--instance N] [--link udp|shm] [--physics HOST:PORT] [--params FILE]
+                  [--out udp:HOST:PORT]... [--log DIR] [--signing-key FILE] [--no-default-links]
 
 Prints `READY sysid=<n> udp=<host:port,...> tcp=<host:port>` once MAVLink is up.
 """
@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from firmware_emul.mavlink.links import parse_out
-from firmware_emul.process import FirmwareOptions, run_firmware
+from firmware_emul.process import LINKS, FirmwareOptions, run_firmware
 from firmware_emul.vehicle.params import ParamError
 from sitl import argtypes
 
@@ -31,6 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--instance", type=argtypes.instance, default=0, help="SITL instance N (ports)")
     p.add_argument("--physics", type=argtypes.address, metavar="HOST:PORT",
                    help="physics link address (default 127.0.0.1:9002 + 10 N)")
+    p.add_argument("--link", choices=LINKS, default="udp",
+                   help="physics link: udp (default) or shm (shared memory, same machine)")
     p.add_argument("--params", metavar="FILE", help="ArduPilot .parm file to load")
     p.add_argument("--out", type=_out, action="append", default=[], metavar="udp:HOST:PORT",
                    help="extra MAVLink UDP target (repeatable)")
@@ -48,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     options = FirmwareOptions(
-        instance=args.instance, physics=args.physics, params_file=args.params,
+        instance=args.instance, physics=args.physics, link=args.link, params_file=args.params,
         outs=tuple(args.out), host=args.host, default_links=not args.no_default_links,
         log_dir=args.log, signing_key_file=args.signing_key,
         connect_timeout_s=args.connect_timeout,

@@ -23,7 +23,11 @@ from firmware_emul.mavlink.signing import load_key
 from firmware_emul.mavlink.tlog import TlogWriter
 from firmware_emul.vehicle.param_defs import default_store
 from sitl.link.codec import Hello, LinkError, PeerBye, hello_problem
+from sitl.link.shm import ShmFirmwareLink, segment_path
 from sitl.link.udp import Address, UdpFirmwareLink, link_address
+
+#: The physics link transports: UDP (any host) or shared memory (the same machine).
+LINKS = ("udp", "shm")
 
 EXIT_OK = 0  #: the physics ended the run (BYE)
 EXIT_CONNECT = 3  #: no physics answered, or the run was refused
@@ -41,7 +45,9 @@ class FirmwareOptions:
 
     Attributes:
         instance: SITL instance N (default ports are offset by it).
-        physics: the physics link address (default 127.0.0.1:9002 + 10 N).
+        physics: the physics link address (default 127.0.0.1:9002 + 10 N); UDP only.
+        link: the transport of the physics link: "udp" or "shm" (shared memory,
+            /dev/shm/hornet-link-N: a physics on the same machine, `sitl physics --link shm`).
         params_file: an ArduPilot .parm file loaded over the defaults.
         outs: extra UDP targets (host, port) for MAVLink.
         host: address the MAVLink links bind and send to (loopback unless asked).
@@ -55,6 +61,7 @@ class FirmwareOptions:
 
     instance: int = 0
     physics: Address | None = None
+    link: str = "udp"
     params_file: str | None = None
     outs: tuple[Address, ...] = ()
     host: str = "127.0.0.1"
@@ -105,6 +112,25 @@ def ready_line(sysid: int, links: list) -> str:
     return f"READY sysid={sysid} udp={udp} tcp={tcp or '-'}"
 
 
+def make_link(options: FirmwareOptions) -> UdpFirmwareLink | ShmFirmwareLink:
+    """The firmware end of the physics link the options name (ValueError for a bad choice)."""
+    if options.link == "udp":
+        return UdpFirmwareLink(options.physics or link_address(options.instance),
+                               name="firmware-emul")
+    if options.link == "shm":
+        if options.physics is not None:
+            raise ValueError("a physics address (--physics) is for the UDP link, not shm")
+        return ShmFirmwareLink(segment_path(options.instance), name="firmware-emul")
+    raise ValueError(f"link {options.link!r}: choose one of {', '.join(LINKS)}")
+
+
+def physics_name(link: UdpFirmwareLink | ShmFirmwareLink) -> str:
+    """Where the physics is, as messages name it: ``HOST:PORT`` or ``shm PATH``."""
+    if isinstance(link, ShmFirmwareLink):
+        return link.where
+    return f"{link.physics[0]}:{link.physics[1]}"
+
+
 def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
                  err: TextIO | None = None) -> int:
     """Run the firmware process; return its exit code (see the EXIT_ constants)."""
@@ -116,8 +142,7 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
         params.load(options.params_file)
     endpoints = InstanceEndpoints.for_instance(options.instance, options.host)
     firmware = Firmware(params, sysid=endpoints.sysid)
-    link = UdpFirmwareLink(options.physics or link_address(options.instance),
-                           name="firmware-emul")
+    link = make_link(options)
     server = None
     reason = "firmware stopped"
     try:
@@ -143,7 +168,7 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
         link.close(reason)
 
 
-def _serve(firmware: Firmware, link: UdpFirmwareLink, server: MavlinkServer,
+def _serve(firmware: Firmware, link: UdpFirmwareLink | ShmFirmwareLink, server: MavlinkServer,
            options: FirmwareOptions, err: TextIO) -> int:
     poll_s = 0.02
     silent_since: float | None = None
@@ -168,7 +193,7 @@ def _serve(firmware: Firmware, link: UdpFirmwareLink, server: MavlinkServer,
                 # The physics stopped: the firmware's own clock runs on the wall clock.
                 firmware.idle(firmware.now_us + round(poll_s * 1e6))
             if silence >= options.silence_report_s and not reported:
-                print(f"firmware-emul: physics at {link.physics[0]}:{link.physics[1]} silent "
+                print(f"firmware-emul: physics at {physics_name(link)} silent "
                       f"for {options.silence_report_s} s after frame "
                       f"{link.stats.received}; sensor failsafe will land and disarm", file=err)
                 reported = True

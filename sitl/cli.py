@@ -78,8 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Run the physics process: bind the link of instance N and "
                         "wait for a firmware (firmware-emul) to connect.")
     add_world_options(ph)
+    add_link_options(ph)
     ph.add_argument("--bind", type=argtypes.address, metavar="HOST:PORT",
-                    help="link address (default 127.0.0.1:9002 + 10 N)")
+                    help="UDP link address (default 127.0.0.1:9002 + 10 N)")
     ph.add_argument("--silence-timeout", type=argtypes.duration, default=1.0, metavar="S",
                     help="stop when the firmware is silent this long [s wall] (default 1)")
     return parser
@@ -170,6 +171,19 @@ def add_world_options(p: argparse.ArgumentParser) -> None:
                    help="a body-frame force/torque impulse [s, N, N m] (repeatable)")
 
 
+LINKS = ("udp", "shm")  #: the physics link transports
+
+
+def add_link_options(p: argparse.ArgumentParser) -> None:
+    """The link options, shared by `sitl` and `sitl physics`."""
+    p.add_argument("--link", choices=LINKS, default="udp",
+                   help="physics <-> firmware link: udp (default; any host) or shm (shared "
+                   "memory /dev/shm/hornet-link-N, both processes on this machine)")
+    p.add_argument("--pipeline", action="store_true",
+                   help="pipelined lockstep: the physics integrates the next interval while "
+                   "the firmware computes (each motor command acts one exchange, 2 ms, later)")
+
+
 def world_config(args: argparse.Namespace):
     """The WorldConfig of parsed world options (UsageError naming a bad value)."""
     from sitl.disturbances import parse_impulse
@@ -201,6 +215,8 @@ def world_config(args: argparse.Namespace):
 def _physics(args: argparse.Namespace) -> int:
     import signal
 
+    from sitl.link.codec import LinkError
+    from sitl.link.shm import ShmPhysicsLink, segment_path
     from sitl.link.udp import UdpPhysicsLink, link_address
     from sitl.physics_process import run_physics
 
@@ -209,13 +225,24 @@ def _physics(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, interrupt)
     config = world_config(args)
-    bind = args.bind or link_address(args.instance)
-    try:
-        link = UdpPhysicsLink(bind, silence_timeout_s=args.silence_timeout)
-    except OSError as exc:
-        raise UsageError(f"cannot bind the link at {bind[0]}:{bind[1]}: {exc.strerror}") from None
+    link: UdpPhysicsLink | ShmPhysicsLink
+    if args.link == "shm":
+        if args.bind is not None:
+            raise UsageError("--bind is an address of the UDP link, not of --link shm")
+        try:
+            link = ShmPhysicsLink(segment_path(args.instance),
+                                  silence_timeout_s=args.silence_timeout)
+        except LinkError as exc:
+            raise UsageError(str(exc)) from None
+    else:
+        bind = args.bind or link_address(args.instance)
+        try:
+            link = UdpPhysicsLink(bind, silence_timeout_s=args.silence_timeout)
+        except OSError as exc:
+            raise UsageError(f"cannot bind the link at {bind[0]}:{bind[1]}: "
+                             f"{exc.strerror}") from None
     return run_physics(config, link, args.duration, args.log, args.speedup,
-                       instance=args.instance)
+                       instance=args.instance, pipelined=args.pipeline)
 
 
 def build_vehicle_parser() -> argparse.ArgumentParser:
@@ -225,6 +252,7 @@ def build_vehicle_parser() -> argparse.ArgumentParser:
         "commands: sitl physics | replay | demo (see `sitl COMMAND --help`).",
     )
     add_world_options(p)
+    add_link_options(p)
     p.add_argument("--params", metavar="FILE", help="ArduPilot .parm file for the firmware")
     p.add_argument("--out", action="append", default=[], metavar="udp:HOST:PORT",
                    help="extra MAVLink UDP target (repeatable)")
@@ -241,15 +269,16 @@ def _vehicle(argv: Sequence[str]) -> int:
     passthrough = {"--params", "--out", "--signing-key"}
     physics_args: list[str] = []
     firmware_args = ["--instance", str(args.instance)]
+    flags = {"--pipeline"}  # the one vehicle option without a value (the physics')
     it = iter(argv)
-    for token in it:  # every vehicle option takes one value: --name VALUE or --name=VALUE
+    for token in it:  # every other vehicle option takes one value: --name VALUE or --name=VALUE
         key = token.split("=", 1)[0]
-        pair = [token] if "=" in token else [token, next(it)]
+        pair = [token] if "=" in token or key in flags else [token, next(it)]
         if key in passthrough:
             firmware_args += pair
         else:
             physics_args += pair
-        if key == "--log":
+        if key in ("--log", "--link"):
             firmware_args += pair
     return run(physics_args, firmware_args)
 

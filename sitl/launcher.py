@@ -124,7 +124,16 @@ def run(physics_args: Sequence[str], firmware_args: Sequence[str], out: TextIO |
 def _one_ended(child: Child, physics: Child, firmware: Child, announced: bool,
                ready_line: list[str], out: TextIO, err: TextIO, threads) -> int:
     """A child has ended: a physics that reached its duration ends the run cleanly; anything
-    else stops the other and fails, naming who died and how."""
+    else stops the other and fails, naming who died and how. A firmware that exits 0 does so
+    because the physics said BYE, and may be seen first (a fast link: the physics is still
+    exiting): the physics' own status then decides."""
+    if child is firmware and firmware.process.returncode == 0:
+        try:
+            physics.process.wait(STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            pass
+        if physics.process.returncode is not None:
+            child = physics
     if child is physics and physics.process.returncode == 0:
         try:
             firmware.process.wait(STOP_TIMEOUT_S)
