@@ -1,7 +1,8 @@
 """Real-time factor of the full stack: simulated seconds per wall second at --speedup max.
 
-    .venv/bin/python bench/rtf.py [--seconds 30] [--instance 40]
+    .venv/bin/python bench/rtf.py [--seconds 30] [--instance 40] [--link udp|shm] [--pipeline]
     .venv/bin/python bench/rtf.py --pacing 1 --seconds 60     (pacing drift at --speedup 1)
+    .venv/bin/python bench/rtf.py --compare-links --repeats 3 (every link, piped or not)
 
 Measures, in one run on this machine:
   1. two processes over UDP (`sitl --speedup max`), a GCS connected over TCP that arms, takes
@@ -9,6 +10,9 @@ Measures, in one run on this machine:
   2. the same without a GCS (the vehicle idles on the ground, disarmed);
   3. the in-process stack (InProcessSim: no sockets, no MAVLink), flying the same takeoff.
 Target (issue): at least 50x real time for (1); under 150 MB resident for both processes.
+--link and --pipeline choose the two-process link (`sitl --link shm --pipeline`).
+--compare-links instead runs (1) over UDP and shared memory, each without and with the
+pipelined lockstep, one after the other in turn, --repeats times, and prints the best of each.
 """
 
 from __future__ import annotations
@@ -75,9 +79,10 @@ def gcs(tcp_port: int, stop: threading.Event, counts: dict) -> None:
     m.close()
 
 
-def full_stack(seconds: float, instance: int, with_gcs: bool, speedup: str = "max") -> dict:
+def full_stack(seconds: float, instance: int, with_gcs: bool, speedup: str = "max",
+               link: str = "udp", pipeline: bool = False) -> dict:
     cmd = [str(ROOT / ".venv/bin/sitl"), "--speedup", speedup, "--duration", str(seconds),
-           "--instance", str(instance)]
+           "--instance", str(instance), "--link", link, *(["--pipeline"] if pipeline else [])]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     ready = proc.stdout.readline()
     t_ready = time.perf_counter()
@@ -119,13 +124,47 @@ def in_process(seconds: float) -> dict:
     return {"wall_s": wall, "rtf": seconds / wall, "altitude_m": sim.world.outputs()[2]}
 
 
+LINK_VARIANTS = (("udp", False), ("shm", False), ("udp", True), ("shm", True))
+
+
+def compare_links(seconds: float, instance: int, repeats: int) -> int:
+    """The full stack with a flying GCS over every link variant, in turn; best of repeats."""
+    print(f"machine: {os.cpu_count()} cores, {platform.python_implementation()} "
+          f"{platform.python_version()}, load average {os.getloadavg()[0]:.2f}")
+    results: dict[tuple[str, bool], list[dict]] = {v: [] for v in LINK_VARIANTS}
+    for round_ in range(repeats):
+        for link, pipeline in LINK_VARIANTS:
+            r = full_stack(seconds, instance, True, link=link, pipeline=pipeline)
+            if r["exit"] != 0:
+                raise SystemExit(f"bench: sitl --link {link} exited with {r['exit']}")
+            results[(link, pipeline)].append(r)
+            print(f"  round {round_ + 1}: {link} {'piped' if pipeline else 'plain'}: "
+                  f"{r['rtf']:.1f}x ({r['messages']} GCS messages)", flush=True)
+    print(f"{'link':<22} {'best x real time':>17} {'us per exchange':>16} {'all runs':>24}")
+    for (link, pipeline), runs in results.items():
+        best = max(r["rtf"] for r in runs)
+        per_exchange = 2000.0 / best  # 2 ms of simulated time per exchange
+        spread = ", ".join(f"{r['rtf']:.1f}" for r in runs)
+        print(f"{link + (' pipelined' if pipeline else ''):<22} {best:17.1f} "
+              f"{per_exchange:16.0f} {spread:>24}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per run")
     p.add_argument("--instance", type=int, default=40, help="instance number of the vehicle")
     p.add_argument("--pacing", type=float, metavar="SPEEDUP",
                    help="instead: measure the pacing drift of --seconds at this speedup")
+    p.add_argument("--link", choices=("udp", "shm"), default="udp",
+                   help="the two-process link (default udp)")
+    p.add_argument("--pipeline", action="store_true", help="the pipelined lockstep")
+    p.add_argument("--compare-links", action="store_true",
+                   help="instead: UDP and shm, plain and pipelined, alternated, best of --repeats")
+    p.add_argument("--repeats", type=int, default=3, help="runs of each for --compare-links")
     args = p.parse_args(argv)
+    if args.compare_links:
+        return compare_links(args.seconds, args.instance, args.repeats)
     if args.pacing:
         r = full_stack(args.seconds, args.instance, False, str(args.pacing))
         expected = args.seconds / args.pacing
@@ -136,10 +175,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {os.cpu_count()} cores, {platform.python_implementation()} "
           f"{platform.python_version()}, {platform.machine()}")
     rows = []
-    r = full_stack(args.seconds, args.instance, True)
-    rows.append(("two processes, UDP link, GCS at 10 Hz, flying", r))
-    r2 = full_stack(args.seconds, args.instance + 1, False)
-    rows.append(("two processes, UDP link, no GCS, idle", r2))
+    how = args.link.upper() + (" piped" if args.pipeline else "")
+    r = full_stack(args.seconds, args.instance, True, link=args.link, pipeline=args.pipeline)
+    rows.append((f"two processes, {how} link, GCS at 10 Hz, flying", r))
+    r2 = full_stack(args.seconds, args.instance + 1, False, link=args.link,
+                    pipeline=args.pipeline)
+    rows.append((f"two processes, {how} link, no GCS, idle", r2))
     r3 = in_process(args.seconds)
     rows.append(("in-process (no sockets, no MAVLink), flying", r3))
     print(f"{'run':<50} {'wall [s]':>9} {'x real time':>12} {'RSS [MB]':>9}")
