@@ -369,3 +369,17 @@ def test_shm_flags_that_do_not_fit_are_one_line_and_exit_2() -> None:
                            "--bind", "127.0.0.1:9002"], capture_output=True, text=True,
                           timeout=30, cwd=ROOT)
     assert done.returncode == 2 and "--bind" in done.stderr
+
+
+def test_the_vehicle_over_shm_pipelined_runs_and_ends_cleanly(tmp_path: Path) -> None:
+    """`sitl --link shm --pipeline`: READY, exit 0 at the duration even though the firmware
+    (told BYE over a fast link) may exit before the physics, and nothing left in /dev/shm."""
+    instance = 30 + (os.getpid() + 1) % 200
+    done = subprocess.run([sys.executable, "-m", "sitl", "--link", "shm", "--pipeline",
+                           "--instance", str(instance), "--speedup", "max", "--duration", "2",
+                           "--log", str(tmp_path)], capture_output=True, text=True, timeout=60,
+                          cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith(f"READY sysid={instance + 1} ")
+    assert len((tmp_path / "truth.csv").read_text().splitlines()) == 202
+    assert not segment_path(instance).exists()
