@@ -32,7 +32,14 @@ from firmware_emul.drivers.sensors import build_default_sensors
 from firmware_emul.estimation.altitude import AltitudeFilter
 from firmware_emul.estimation.attitude import AttitudeFilterGains, MahonyFilter
 from firmware_emul.estimation.position import PositionFilter, local_tangent_plane
-from firmware_emul.flight import AUTO_COMMANDS, Navigator, NavLimits, NavState, PilotInput
+from firmware_emul.flight import (
+    AUTO_COMMANDS,
+    FLOWN_FRAMES,
+    Navigator,
+    NavLimits,
+    NavState,
+    PilotInput,
+)
 from firmware_emul.hal.board import Board, BoardConfig
 from firmware_emul.vehicle.arming import Arming, ArmingConfig, PrearmInputs
 from firmware_emul.vehicle.failsafe import (
@@ -71,6 +78,9 @@ CLIMB_RATE_MODES = (Mode.STABILIZE, Mode.ALT_HOLD, Mode.LOITER, Mode.GUIDED_NOGP
 
 #: Parameters only the MAVLink layer reads (stream rates): changing one rebuilds nothing here.
 MAVLINK_ONLY_PREFIXES = ("SR0_", "SR1_", "SR2_")
+#: Parameters of the airframe, controllers and mixer: changing one rebuilds them.
+CONTROLLER_PREFIXES = ("ATC_", "PAP_", "PSC_", "FRAME_", "MOT_SPIN_MIN", "MOT_SPIN_MAX",
+                       "PILOT_SPEED", "PILOT_ACCEL", "ANGLE_MAX", "WPNAV_SPEED")
 
 #: A pilot input (RC override / MANUAL_CONTROL) older than this is dropped [us].
 PILOT_INPUT_TIMEOUT_US = 1_000_000
@@ -136,6 +146,8 @@ class Firmware:
         self.battery_failsafe = BatteryFailsafe()
         self.sensor_failsafe = SensorLinkFailsafe()
         self.fence = Fence()
+        self.fast_period_us = round(1e6 / self.params.as_float("SCHED_LOOP_RATE"))
+        self.nav: Navigator | None = None
         self._apply_params()
         self._texts: list[tuple[int, str]] = []
         self.motors: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
@@ -146,6 +158,7 @@ class Firmware:
         self.stale_frames = 0
         self.truth = None
         self.home: tuple[float, float, float] | None = None
+        self.zero_msl = 0.0  # altitude above the sea where the baro altitude is 0 [m]
         self.origin: tuple[float, float, float] | None = None
         self.battery_voltage = 0.0
         self.battery_current = 0.0
@@ -156,8 +169,6 @@ class Firmware:
         self.rc_channels: tuple[int, ...] = (0,) * 8
         self.landed = True
         self.missions: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
-        for mt in (1, 2):
-            self.missions[mt] = []
         s = self.board.scheduler
         s.add_task("fast_loop", self.fast_period_us, self._fast_loop)
         s.add_task("position", 20_000, self._position_loop)
@@ -174,15 +185,26 @@ class Firmware:
             compass_dec=p.as_float("COMPASS_DEC"), compass_use=bool(p.get("COMPASS_USE")),
         )
 
-    def _apply_params(self) -> None:
-        """Build every gains/config record from the parameter store (at boot and on change)."""
-        p = self.params
-        v = dict(p.values())
-        # ArduPilot's "0 = use the other one" conventions.
+    def _param_values(self) -> dict:
+        """The parameter values, with ArduPilot's "0 = use the other one" conventions
+        resolved."""
+        v = self.params.values()
         if not v["PILOT_SPEED_DN"]:
             v["PILOT_SPEED_DN"] = v["PILOT_SPEED_UP"]
         if not v["LAND_SPEED_HIGH"]:
             v["LAND_SPEED_HIGH"] = v["WPNAV_SPEED_DN"]
+        return v
+
+    def _apply_params(self) -> None:
+        """Build every gains and config record from the parameter store (at boot)."""
+        self._build_controllers()
+        self._apply_configs()
+
+    def _build_controllers(self) -> None:
+        """The airframe, controllers and mixer from their parameters (their integrators and
+        filters start afresh)."""
+        p = self.params
+        v = self._param_values()
         self.airframe = Airframe(
             mass=p.as_float("FRAME_MASS"), arm_length=p.as_float("FRAME_ARM_LEN"),
             ixx=p.as_float("FRAME_IXX"), iyy=p.as_float("FRAME_IYY"),
@@ -197,16 +219,22 @@ class Firmware:
         self.altitude_ctl = AltitudeController(from_ardupilot(AltitudeGains, v), self.airframe)
         self.position_ctl = PositionController(from_ardupilot(PositionGains, v))
         self.mixer = Mixer(self.airframe, from_ardupilot(MixerGains, v))
+
+    def _apply_configs(self) -> None:
+        """Everything else that parameters set: limits, arming, land detector, failsafes,
+        fence, estimator gains. Keeps the controllers' state."""
+        p = self.params
+        v = self._param_values()
         self.spin_arm = p.as_float("MOT_SPIN_ARM")
         self.compass_offsets = tuple(p.as_float(f"COMPASS_OFS_{a}") * 1e-3 for a in "XYZ")
         self.ahrs.gains = self._ahrs_gains()
-        self.fast_period_us = round(1e6 / p.as_float("SCHED_LOOP_RATE"))
         self.arming.set_config(ArmingConfig.from_params(p))
         self.land_detector.set_config(LandDetectorConfig.from_params(p))
         self.gcs_failsafe.set_config(GcsFailsafeConfig.from_params(p))
         self.battery_failsafe.set_config(BatteryFailsafeConfig.from_params(p))
         self.sensor_failsafe.set_config(SensorFailsafeConfig.from_params(p))
         self.fence.config = FenceConfig.from_params(p)
+        self.yaw_rate_max = math.radians(p.as_float("ATC_RATE_Y_MAX") or 90.0)
         limits = NavLimits(
             angle_max=p.as_float("ANGLE_MAX") * math.pi / 18000.0,
             wpnav_speed=p.as_float("WPNAV_SPEED") / 100.0,
@@ -217,27 +245,33 @@ class Firmware:
             land_speed=p.as_float("LAND_SPEED") / 100.0,
             land_speed_high=float(v["LAND_SPEED_HIGH"]) / 100.0,
             land_alt_low=p.as_float("LAND_ALT_LOW") / 100.0,
-            pilot_yaw_rate=math.radians(p.as_float("ATC_RATE_Y_MAX") or 90.0),
+            pilot_yaw_rate=self.yaw_rate_max,
             alt_leash_up=_leash(float(v["PILOT_SPEED_UP"]) / 100.0, p.as_float("PSC_POSZ_P")),
             alt_leash_down=_leash(float(v["PILOT_SPEED_DN"]) / 100.0, p.as_float("PSC_POSZ_P")),
             hover_thrust=self.airframe.hover_thrust,
             max_thrust=self.airframe.max_thrust,
             takeoff_alt=p.as_float("PILOT_TKOFF_ALT") / 100.0,
         )
-        nav = getattr(self, "nav", None)
-        if nav is None:
+        if self.nav is None:
             self.nav = Navigator(self.position_ctl, limits)
         else:
-            nav.pos_ctl, nav.limits = self.position_ctl, limits
+            speed = self.nav.speed  # a DO_CHANGE_SPEED outlives a rebuild
+            self.nav.pos_ctl, self.nav.limits = self.position_ctl, limits
+            self.nav.set_speed(speed)
         self.nav.fast_dt = self.fast_period_us * 1e-6
 
     def _param_changed(self, name: str, value: object) -> None:
-        """A parameter changed: rebuild what depends on it at once (SCHED_LOOP_RATE takes
-        effect at the next boot, as on a real board). The stream rates (SRn_*) belong to the
-        MAVLink layer: a GCS asking for telemetry must not reset the controllers."""
+        """A parameter changed: rebuild what depends on it at once. The controllers are
+        rebuilt (their integrators start afresh) only for their own gains and limits; the
+        stream rates (SRn_*) belong to the MAVLink layer; SCHED_LOOP_RATE takes effect at the
+        next boot, as on a real board."""
         if name.startswith(MAVLINK_ONLY_PREFIXES):
             return
-        self._apply_params()
+        if name.startswith(CONTROLLER_PREFIXES):
+            self._build_controllers()
+        self._apply_configs()
+        if name == "WPNAV_SPEED":
+            self.nav.set_speed(self.nav.limits.wpnav_speed)
 
     # -- the physics link ---------------------------------------------------------------------
 
@@ -306,6 +340,10 @@ class Firmware:
                 self.nav.target_alt = nav.altitude
             return
         sp = self.nav.setpoint(self.modes.mode, nav, self._pilot_input())
+        if self.nav.warnings:
+            for text in self.nav.warnings:
+                self._text(MAV_SEVERITY_WARNING, text)
+            self.nav.warnings.clear()
         dt = self.fast_period_us * 1e-6
         accel_up = -att.accel_ned[2]
         alt_est = self.altitude.estimate()
@@ -360,20 +398,49 @@ class Firmware:
         events = [
             self.gcs_failsafe.check(now, mode, armed, landed, pos_ok),
             self.battery_failsafe.check(now, self.battery_voltage, self.consumed_mah, armed,
-                                        landed, pos_ok) if self._battery_t_us else None,
+                                        landed, pos_ok) if self._battery_t_us is not None else None,
             self.sensor_failsafe.check(now, self.last_sensor_us, armed, landed),
             self._fence_check(armed, landed, pos_ok),
+            self._pilot_check(armed, landed),
         ]
         for event in events:
             if event is not None:
                 self._failsafe_event(event)
 
     def _fence_check(self, armed: bool, landed: bool, pos_ok: bool) -> FailsafeEvent | None:
-        """The geofence against the position relative to home and the altitude above it."""
+        """The geofence: the altitude above home, the distance from home, and the fence
+        mission's zones (placed from the EKF origin, which does not move with home)."""
+        if self.fence.zones is None and self.missions[1] and self.origin is not None:
+            self._place_fence_zones()
         nav = self.nav_state()
         home_n, home_e = self.nav.home_ne
         north, east = (nav.north - home_n, nav.east - home_e) if pos_ok else (0.0, 0.0)
-        return self.fence.check(north, east, nav.altitude, armed, landed, pos_ok)
+        return self.fence.check(north, east, nav.altitude, armed, landed, pos_ok,
+                                (nav.north, nav.east))
+
+    def _place_fence_zones(self) -> CommandOutcome:
+        """The fence mission's zones on the origin's plane (None until an origin exists)."""
+        if self.origin is None:
+            self.fence.zones = None
+            return ACCEPTED
+        lat0, lon0 = self.origin[0], self.origin[1]
+        try:
+            self.fence.zones = zones_from_items(
+                self.missions[1], lambda lat, lon: local_tangent_plane(lat, lon, lat0, lon0))
+        except ValueError as exc:
+            self.fence.zones = ()
+            return CommandOutcome(Result.DENIED, f"Fence: {exc}")
+        return ACCEPTED
+
+    def _pilot_check(self, armed: bool, landed: bool) -> FailsafeEvent | None:
+        """A pilot who flew in STABILIZE and whose input stopped: LAND (ArduPilot's radio
+        failsafe), since STABILIZE has no throttle without a pilot."""
+        lost = (armed and not landed and self.modes.mode == Mode.STABILIZE
+                and self._pilot_us >= 0 and self.now_us - self._pilot_us > PILOT_INPUT_TIMEOUT_US)
+        if not lost:
+            return None
+        return FailsafeEvent("PILOT", True, FailsafeAction.LAND,
+                             "Failsafe: pilot input lost; LAND", MAV_SEVERITY_CRITICAL)
 
     def _failsafe_event(self, event: FailsafeEvent) -> None:
         self._text(event.severity, event.message)
@@ -393,6 +460,9 @@ class Firmware:
             self.nav.origin_latlon = (fix.lat_deg, fix.lon_deg)
             if self.home is None:
                 self._set_home_here(fix)
+            else:  # a home set before the first fix: place it now
+                self.nav.home_ne = local_tangent_plane(self.home[0], self.home[1],
+                                                       fix.lat_deg, fix.lon_deg)
             self._text(MAV_SEVERITY_INFO, "EKF3 IMU0 origin set")
         self.position.update_gps(fix)
         if self.position.usable(fix):
@@ -404,6 +474,8 @@ class Firmware:
             return
         alt_up = self.altitude.estimate().altitude if self.altitude.estimate().valid else 0.0
         self.home = (fix.lat_deg, fix.lon_deg, fix.alt_msl_m - alt_up)
+        self.zero_msl = self.home[2]
+        self.nav.home_msl = self.home[2]
         if self.origin is not None:
             self.nav.home_ne = local_tangent_plane(fix.lat_deg, fix.lon_deg, self.origin[0],
                                                    self.origin[1])
@@ -435,8 +507,10 @@ class Firmware:
 
     def _pilot_input(self) -> PilotInput:
         if self.now_us - self._pilot_us > PILOT_INPUT_TIMEOUT_US:
-            # No pilot: centred sticks; throttle mid in the climb-rate modes (hold altitude).
-            return PilotInput(throttle=0.5 if self.modes.mode != Mode.STABILIZE else 0.0)
+            # No pilot: centred sticks; mid throttle (hold altitude) in the climb-rate modes,
+            # the last throttle in STABILIZE (the pilot-loss failsafe lands it).
+            throttle = self.pilot.throttle if self.modes.mode == Mode.STABILIZE else 0.5
+            return PilotInput(throttle=throttle)
         return self.pilot
 
     def _throttle_zero(self, nav: NavState) -> bool:
@@ -481,7 +555,14 @@ class Firmware:
     def arm(self, force: bool = False) -> CommandOutcome:
         if self.arming.armed:
             return ACCEPTED
-        ok, reasons = self.arming.arm(self.prearm_inputs(), self.modes.mode, self.now_us, force)
+        inputs = self.prearm_inputs()
+        if self.altitude.reference_pa is None and not self.arming.failures(
+                inputs, self.modes.mode, force):
+            # Not even forced: without a first pressure there is no altitude to hold.
+            reason = "Arm: waiting for the barometer"
+            self._text(MAV_SEVERITY_CRITICAL, reason)
+            return CommandOutcome(Result.TEMPORARILY_REJECTED, reason)
+        ok, reasons = self.arming.arm(inputs, self.modes.mode, self.now_us, force)
         if not ok:
             for reason in reasons:
                 self._text(MAV_SEVERITY_CRITICAL, reason)
@@ -516,10 +597,9 @@ class Firmware:
             self._text(MAV_SEVERITY_WARNING, refusal)
             return CommandOutcome(Result.FAILED, refusal)
         if self.modes.mode != previous or mode == Mode.AUTO:
-            self.nav.enter(self.modes.mode, self.nav_state())
             if self.modes.mode == Mode.AUTO:
                 self.nav.mission = list(self.missions[0])
-                self.nav.start_mission(self.nav.mission_index or 0, self.nav_state())
+            self.nav.enter(self.modes.mode, self.nav_state())
         return ACCEPTED
 
     def set_mode(self, custom_mode: int) -> CommandOutcome:
@@ -602,7 +682,7 @@ class Firmware:
             if not all(math.isfinite(r) for r in body_rates):
                 return CommandOutcome(Result.DENIED, "Attitude target: non-finite rates")
             if quaternion is None:
-                yaw_rate = body_rates[2]
+                yaw_rate = max(-self.yaw_rate_max, min(self.yaw_rate_max, body_rates[2]))
         lim = self.nav.limits
         # ArduPilot reads thrust as a climb rate: 0.5 holds altitude.
         climb = (thrust - 0.5) * 2.0 * (lim.speed_up if thrust >= 0.5 else lim.speed_down)
@@ -623,12 +703,14 @@ class Firmware:
     def rc_override(self, channels: tuple[int, ...]) -> None:
         chans = list(self.rc_channels)
         for i, pwm in enumerate(channels[:8]):
-            if pwm in (0, 65535) or not 800 <= pwm <= 2200:
-                continue
-            chans[i] = int(pwm)
+            if pwm == 0:
+                chans[i] = 0  # released
+            elif pwm != 65535 and 800 <= pwm <= 2200:  # 65535: leave as it is
+                chans[i] = int(pwm)
         self.rc_channels = tuple(chans)
         norm = [(c - 1500) / 500.0 if c else 0.0 for c in chans[:4]]
-        throttle = (chans[2] - 1000) / 1000.0 if chans[2] else 0.0
+        # A released throttle is a centred stick (hold altitude), never "throttle 0".
+        throttle = (chans[2] - 1000) / 1000.0 if chans[2] else 0.5
         self.manual_control(-norm[1], norm[0], throttle, norm[3])
 
     def set_home(self, lat_deg, lon_deg, alt_msl_m) -> CommandOutcome:
@@ -641,6 +723,7 @@ class Firmware:
         if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
             return CommandOutcome(Result.DENIED, "Set home: latitude/longitude out of range")
         self.home = (lat_deg, lon_deg, alt_msl_m)
+        self.nav.home_msl = alt_msl_m
         if self.origin is not None:
             self.nav.home_ne = local_tangent_plane(lat_deg, lon_deg, self.origin[0],
                                                    self.origin[1])
@@ -659,26 +742,28 @@ class Firmware:
             return CommandOutcome(Result.DENIED, f"Mission type {mission_type} unknown")
         if mission_type == 0:
             for item in items:
+                if item.seq > 0 and item.command in AUTO_COMMANDS and (
+                        item.frame not in FLOWN_FRAMES):
+                    return CommandOutcome(Result.DENIED,
+                                          f"Mission: frame {item.frame} at #{item.seq} not "
+                                          f"supported")
                 if item.seq > 0 and item.command not in AUTO_COMMANDS:
                     self._text(MAV_SEVERITY_WARNING,
                                f"Mission: command {item.command} at #{item.seq} not supported")
-        if mission_type == 1:
-            try:
-                self.fence.zones = zones_from_items(items, self._latlon_to_home_ne)
-            except ValueError as exc:
-                return CommandOutcome(Result.DENIED, f"Fence: {exc}")
+        previous = self.missions[mission_type]
         self.missions[mission_type] = list(items)
+        if mission_type == 1:
+            outcome = self._place_fence_zones()
+            if not outcome.ok:
+                self.missions[1] = previous
+                self._place_fence_zones()
+                return outcome
         if mission_type == 0:
             self.nav.mission = list(items)
             self.nav.mission_index = 0
+            if self.modes.mode == Mode.AUTO:
+                self.nav.start_mission(0, self.nav_state())
         return ACCEPTED
-
-    def _latlon_to_home_ne(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        """North/east [m] of a point from home (from the origin until home is set)."""
-        ref = self.home or self.origin
-        if ref is None:
-            raise ValueError("no home or origin yet to place the fence")
-        return local_tangent_plane(lat_deg, lon_deg, ref[0], ref[1])
 
     def mission(self, mission_type: int) -> list[MissionItem]:
         return list(self.missions.get(mission_type, []))
@@ -701,6 +786,9 @@ class Firmware:
         missions = self.missions
         self._boot(start_us=self.now_us)
         self.missions = missions
+        self.nav.mission = list(missions[0])
+        if missions[1]:
+            self.fence.zones = None  # placed again once the new origin exists
         self._text(MAV_SEVERITY_INFO, "Rebooted")
         return ACCEPTED
 
@@ -731,7 +819,10 @@ class Firmware:
         origin = self.origin
         home = self.home
         lat = lon = 0.0
-        alt_msl = (home[2] if home else 0.0) + alt.altitude
+        # The baro is zeroed at the altitude of the first home; a home moved later (DO_SET_HOME)
+        # changes the relative altitude, not the altitude above the sea.
+        alt_msl = self.zero_msl + alt.altitude
+        relative_alt = alt_msl - home[2] if home else alt.altitude
         if origin is not None and nav.position_valid:
             lat, lon = _offset_latlon(origin[0], origin[1], nav.north, nav.east)
         target = self.nav.target_ne
@@ -758,7 +849,7 @@ class Firmware:
             roll=att.roll, pitch=att.pitch, yaw=att.yaw, rollspeed=att.rates[0],
             pitchspeed=att.rates[1], yawspeed=att.rates[2], quaternion=att.q,
             attitude_valid=att.converged,
-            lat_deg=lat, lon_deg=lon, alt_msl_m=alt_msl, relative_alt_m=alt.altitude,
+            lat_deg=lat, lon_deg=lon, alt_msl_m=alt_msl, relative_alt_m=relative_alt,
             position_ned=(nav.north, nav.east, -alt.altitude),
             velocity_ned=(nav.v_north, nav.v_east, -alt.climb_rate),
             position_valid=nav.position_valid, heading_deg=math.degrees(att.yaw) % 360.0,

@@ -30,6 +30,15 @@ DO_CHANGE_SPEED = 178
 AUTO_COMMANDS = (NAV_WAYPOINT, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF,
                  DO_CHANGE_SPEED)
 
+# MAV_FRAME numbers of mission items, and how MISSION_ITEM_INT scales local x, y.
+MAV_FRAME_MISSION = 2
+MAV_FRAME_LOCAL_ENU = 4
+LOCAL_NED_FRAMES = frozenset({1, 7})  # LOCAL_NED, LOCAL_OFFSET_NED (from the origin here)
+GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
+MSL_FRAMES = frozenset({0, 5})  # altitude above mean sea level; the others: above home
+FLOWN_FRAMES = GLOBAL_FRAMES | LOCAL_NED_FRAMES | {MAV_FRAME_LOCAL_ENU, MAV_FRAME_MISSION}
+LOCAL_SCALE = 1e4  # MISSION_ITEM_INT: local x, y are metres * 1e4
+
 #: How long a SET_ATTITUDE_TARGET stays in force [us] (ArduPilot's GUID_TIMEOUT, 3 s).
 ATTITUDE_TARGET_TIMEOUT_US = 3_000_000
 
@@ -111,7 +120,7 @@ class Navigator:
         self.reset()
 
     def reset(self) -> None:
-        """Forget every target (on boot, disarm and reboot)."""
+        """Forget every target (at construction: the firmware builds a Navigator at boot)."""
         self.target_ne: tuple[float, float] | None = None
         self.target_alt: float | None = None
         self.target_yaw: float | None = None
@@ -123,7 +132,8 @@ class Navigator:
         self.mission: list[MissionItem] = []
         self.mission_index = 0
         self.mission_done = False
-        self.reached: list[int] = []
+        self.home_msl: float | None = None
+        self.warnings: list[str] = []
         self.rtl_stage = ""
         self.loiter_until_us: int | None = None
         self.landing = False
@@ -144,8 +154,10 @@ class Navigator:
         self.loiter_until_us = None
         self.pos_ctl.reset()
         if mode == Mode.AUTO:
-            self.mission_done = False
-            self._start_item(nav)
+            # Resume at the current item; a finished (or emptied) mission starts again.
+            if self.mission_done or self.current_item is None:
+                self.mission_index = 0
+            self.start_mission(self.mission_index, nav)
 
     def takeoff(self, altitude: float, nav: NavState) -> None:
         """Climb to ``altitude`` [m above home] holding the current horizontal position."""
@@ -177,10 +189,17 @@ class Navigator:
 
     # -- the setpoint ------------------------------------------------------------------------
 
+    def attitude_target_active(self, now_us: int) -> bool:
+        """A SET_ATTITUDE_TARGET is in force (received within ATTITUDE_TARGET_TIMEOUT_US)."""
+        return (self.attitude_target is not None
+                and now_us - self.attitude_target_us <= ATTITUDE_TARGET_TIMEOUT_US)
+
     def update_position(self, mode: Mode, nav: NavState, pilot: PilotInput, dt: float) -> None:
-        """Position loop (50 Hz): lean angles for the modes that hold or track a position."""
-        if not nav.position_valid:
+        """Position loop (50 Hz): lean angles for the modes that hold or track a position.
+        While attitude targets fly the vehicle the loop rests (no integrator wind-up)."""
+        if not nav.position_valid or self.attitude_target_active(nav.t_us):
             self.lean = (0.0, 0.0)
+            self.pos_ctl.reset()
             return
         pos = (nav.north, nav.east)
         vel = (nav.v_north, nav.v_east)
@@ -214,8 +233,13 @@ class Navigator:
                             altitude=self._climb_altitude(climb, nav))
         if mode in (Mode.GUIDED, Mode.GUIDED_NOGPS):
             att = self.attitude_target
-            if att is not None and nav.t_us - self.attitude_target_us <= (
-                    ATTITUDE_TARGET_TIMEOUT_US):
+            if att is not None and not self.attitude_target_active(nav.t_us):
+                # The attitude targets stopped: hold level where the vehicle is now.
+                self.attitude_target = None
+                self.target_ne = (nav.north, nav.east) if nav.position_valid else None
+                self.target_alt = nav.altitude
+                att = None
+            if att is not None:
                 roll, pitch, yaw, yaw_rate, climb = att
                 altitude = self._climb_altitude(climb, nav)
                 if yaw_rate is not None:
@@ -335,46 +359,75 @@ class Navigator:
         self.mission_done = False
         self._start_item(nav)
 
-    def _ne_of(self, item: MissionItem, nav: NavState) -> tuple[float, float]:
-        if (item.x == 0 and item.y == 0) or self.origin_latlon is None:
-            return (nav.north, nav.east)
-        lat0, lon0 = self.origin_latlon
-        return local_tangent_plane(item.x * 1e-7, item.y * 1e-7, lat0, lon0)
+    def _item_target(self, item: MissionItem, nav: NavState) -> tuple[tuple[float, float], float]:
+        """Where a NAV item goes: north/east from the EKF origin [m] and the altitude above
+        home [m], by the item's MAV_FRAME. x = y = 0 (or a frame without a position) means
+        here; z = 0 in a relative frame means the current altitude. ValueError for a frame
+        this vehicle does not fly or a position it cannot place."""
+        frame = item.frame
+        if frame in LOCAL_NED_FRAMES:
+            ne = (item.x / LOCAL_SCALE, item.y / LOCAL_SCALE)
+            alt = -item.z
+        elif frame == MAV_FRAME_LOCAL_ENU:
+            ne = (item.y / LOCAL_SCALE, item.x / LOCAL_SCALE)
+            alt = item.z
+        elif frame in GLOBAL_FRAMES or frame == MAV_FRAME_MISSION:
+            if (item.x == 0 and item.y == 0) or frame == MAV_FRAME_MISSION:
+                ne = (nav.north, nav.east)
+            elif self.origin_latlon is None:
+                raise ValueError("no position origin yet")
+            else:
+                ne = local_tangent_plane(item.x * 1e-7, item.y * 1e-7, *self.origin_latlon)
+            if frame in MSL_FRAMES:
+                if self.home_msl is None:
+                    raise ValueError("an altitude above sea level before home is set")
+                alt = item.z - self.home_msl
+            else:
+                alt = item.z if item.z > 0.0 else nav.altitude
+        else:
+            raise ValueError(f"frame {frame} is not flown")
+        if not (math.isfinite(ne[0]) and math.isfinite(ne[1]) and math.isfinite(alt)):
+            raise ValueError("a target that is not finite")
+        return ne, alt
 
     def _start_item(self, nav: NavState) -> None:
-        """Set the targets of the current item; skip the home item 0 and DO commands."""
+        """Set the targets of the current item; skip the home item 0, run DO commands, skip
+        (with a warning) an item that cannot be flown."""
         while True:
             item = self.current_item
             if item is None:
                 self.mission_done = True
                 return
-            if item.seq == 0 and item.command == NAV_WAYPOINT and self.mission_index == 0:
+            if self.mission_index == 0:
                 self.mission_index += 1  # item 0 is home, as ArduPilot stores it
                 continue
             if item.command == DO_CHANGE_SPEED:
                 if item.param2 > 0.0:
                     self.set_speed(item.param2)
-                self.reached.append(item.seq)
                 self.mission_index += 1
                 continue
+            if item.command in (NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND, NAV_TAKEOFF):
+                try:
+                    target, alt = self._item_target(item, nav)
+                except ValueError as exc:
+                    self.warnings.append(f"Mission: item #{item.seq} skipped: {exc}")
+                    self.mission_index += 1
+                    continue
             break
         self.loiter_until_us = None
         self.landing = False
         if item.command == NAV_TAKEOFF:
             self.taking_off = True
             self.target_ne = (nav.north, nav.east)
-            self.target_alt = item.z
+            self.target_alt = alt
         elif item.command in (NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND):
-            self.target_ne = self._ne_of(item, nav)
+            self.target_ne = target
             if item.command != NAV_LAND:
-                self.target_alt = item.z if item.z > 0.0 else nav.altitude
+                self.target_alt = alt
         elif item.command == NAV_RETURN_TO_LAUNCH:
             self.rtl_stage = "climb"
 
     def _advance(self, nav: NavState) -> None:
-        item = self.current_item
-        if item is not None:
-            self.reached.append(item.seq)
         self.mission_index += 1
         self._start_item(nav)
 
@@ -386,7 +439,7 @@ class Navigator:
         lim = self.limits
         cmd = item.command
         if cmd == NAV_TAKEOFF:
-            if nav.altitude >= item.z - 0.3:
+            if nav.altitude >= (self.target_alt or 0.0) - 0.3:
                 self.taking_off = False
                 self._advance(nav)
             return self._hold(nav)

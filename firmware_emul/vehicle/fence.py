@@ -126,17 +126,20 @@ class Fence:
 
     def __init__(self, config: FenceConfig | None = None) -> None:
         self.config = config or FenceConfig()
-        self.zones: tuple[FenceZone, ...] = ()
+        #: The fence mission's zones, north/east of the EKF origin [m]; None while they
+        #: cannot be placed yet (no origin).
+        self.zones: tuple[FenceZone, ...] | None = ()
         self.breaches: tuple[str, ...] = ()
 
     @property
     def active(self) -> bool:
         return bool(self.breaches)
 
-    def breached(self, north: float, east: float, altitude: float, margin: float = 0.0
-                 ) -> tuple[str, ...]:
+    def breached(self, north: float, east: float, altitude: float, margin: float = 0.0,
+                 zone_point: Point | None = None) -> tuple[str, ...]:
         """Names of the fences the point is outside of (``margin`` [m] inside them counts as
-        outside, for clearing with hysteresis)."""
+        outside, for clearing with hysteresis). north/east are from home; ``zone_point`` is
+        the same point in the zones' frame (default: north/east)."""
         c = self.config
         out = []
         if c.types & FENCE_TYPE_ALT_MAX and altitude > c.alt_max - margin:
@@ -144,7 +147,7 @@ class Fence:
         if c.types & FENCE_TYPE_CIRCLE and math.hypot(north, east) > c.radius - margin:
             out.append("circle")
         if c.types & FENCE_TYPE_POLYGON and self.zones:
-            p = (north, east)
+            p = zone_point if zone_point is not None else (north, east)
             inclusions = [z for z in self.zones if z.inclusion]
             if inclusions and not any(z.contains(p) for z in inclusions):
                 out.append("polygon")
@@ -153,9 +156,10 @@ class Fence:
         return tuple(out)
 
     def check(self, north: float, east: float, altitude: float, armed: bool, landed: bool,
-              position_ok: bool) -> FailsafeEvent | None:
+              position_ok: bool, zone_point: Point | None = None) -> FailsafeEvent | None:
         """The breach state change at this position (north/east of home [m], altitude above
-        home [m]), if any. Only armed and flying vehicles breach."""
+        home [m]; ``zone_point`` in the zones' frame), if any. Only armed and flying vehicles
+        breach."""
         c = self.config
         if not c.enable or not armed or landed:
             if self.breaches:
@@ -164,12 +168,12 @@ class Fence:
                                      "Fence breach cleared", MAV_SEVERITY_INFO)
             return None
         if self.breaches:
-            if not self.breached(north, east, altitude, c.margin):
+            if not self.breached(north, east, altitude, c.margin, zone_point):
                 self.breaches = ()
                 return FailsafeEvent("FENCE", False, FailsafeAction.NONE,
                                      "Fence breach cleared", MAV_SEVERITY_INFO)
             return None
-        now = self.breached(north, east, altitude)
+        now = self.breached(north, east, altitude, 0.0, zone_point)
         if not now:
             return None
         self.breaches = now
