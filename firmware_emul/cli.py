@@ -26,7 +26,7 @@ def _out(text: str) -> tuple[str, int]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="firmware-emul",
+    p = argparse.ArgumentParser(prog="firmware-emul", allow_abbrev=False,
                                 description="Hornet flight controller emulator (one process).")
     p.add_argument("--instance", type=argtypes.instance, default=0, help="SITL instance N (ports)")
     p.add_argument("--physics", type=argtypes.address, metavar="HOST:PORT",

@@ -34,9 +34,11 @@ EXIT_CONNECT = 3  #: no physics answered, or the run was refused
 EXIT_PHYSICS_LOST = 5  #: the physics stayed silent for the give-up time
 EXIT_INTERRUPTED = 130  #: Ctrl-C or SIGTERM
 
-#: Physics silence [s, wall] after which the firmware's clock runs on its own (an ordinary
-#: pause of the physics process, e.g. a busy machine, stays well below it).
-IDLE_AFTER_S = 0.25
+#: Physics silence [s, wall] after which the firmware's clock runs on its own, so its
+#: sensor-link failsafe can act. The trajectory of a run depends on the firmware never idling,
+#: so this is the silence at which the physics is reported lost, far above any pause of a
+#: busy machine (and it bounds --speedup from below: 2 ms of simulated time per second).
+IDLE_AFTER_S = 1.0
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,7 @@ def _split_names(values: Sequence[str] | None) -> list[str]:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
+        allow_abbrev=False,
         prog="sitl", description="Hornet SITL: the Gardecki et al. quadrotor, simulated."
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -74,7 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("demo", help="fly the paper's model open loop and print the states")
 
-    ph = sub.add_parser("physics", help="the world alone, waiting for a firmware on the link",
+    ph = sub.add_parser("physics", allow_abbrev=False,
+                        help="the world alone, waiting for a firmware on the link",
                         description="Run the physics process: bind the link of instance N and "
                         "wait for a firmware (firmware-emul) to connect.")
     add_world_options(ph)
@@ -247,6 +249,7 @@ def _physics(args: argparse.Namespace) -> int:
 
 def build_vehicle_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
+        allow_abbrev=False,
         prog="sitl",
         description="Start one Hornet SITL vehicle: physics and firmware processes. Other "
         "commands: sitl physics | replay | demo (see `sitl COMMAND --help`).",

@@ -14,17 +14,22 @@ SIGTERM stops both cleanly (exit status 0).
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import os
 import signal
 import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TextIO
 
 READY_TIMEOUT_S = 60.0
+PR_SET_PDEATHSIG = 1  #: prctl option: the signal a child gets when its parent dies
+CHILD_LINES_KEPT = 50  #: a child's last output lines kept for the exit message
 STOP_TIMEOUT_S = 5.0
 
 
@@ -35,7 +40,7 @@ class Child:
     name: str
     argv: list[str]
     process: subprocess.Popen | None = None
-    lines: list[str] = field(default_factory=list)
+    lines: deque[str] = field(default_factory=lambda: deque(maxlen=CHILD_LINES_KEPT))
 
     def describe_exit(self) -> str:
         code = self.process.returncode if self.process else None
@@ -58,9 +63,20 @@ def child_commands(physics_args: Sequence[str], firmware_args: Sequence[str]
             Child("firmware", [py, "-m", "firmware_emul", *firmware_args]))
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the launcher dies, however it dies (Linux's
+    PR_SET_PDEATHSIG; elsewhere nothing), so no child outlives a killed launcher."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError, TypeError):
+        pass
+
+
 def _relay(child: Child, stream, out: TextIO, ready: threading.Event, ready_line: list[str],
            echo: bool) -> None:
-    """Copy a child's output lines to ``out`` (prefixed), catching the READY line."""
+    """Copy a child's output lines to ``out`` (prefixed), catching the READY line. It keeps
+    reading whatever happens to ``out``, so a child never blocks on a full pipe."""
     for raw in iter(stream.readline, ""):
         line = raw.rstrip("\n")
         child.lines.append(line)
@@ -68,7 +84,10 @@ def _relay(child: Child, stream, out: TextIO, ready: threading.Event, ready_line
             ready_line.append(line)
             ready.set()
         elif echo:
-            print(f"[{child.name}] {line}", file=out, flush=True)
+            try:
+                print(f"[{child.name}] {line}", file=out, flush=True)
+            except (OSError, ValueError):
+                echo = False  # our own output is gone (closed terminal): keep draining
 
 
 def run(physics_args: Sequence[str], firmware_args: Sequence[str], out: TextIO | None = None,
@@ -82,7 +101,8 @@ def run(physics_args: Sequence[str], firmware_args: Sequence[str], out: TextIO |
     def request_stop(signum, frame) -> None:
         stop.set()
 
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, request_stop)
+                for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     ready = threading.Event()
     ready_line: list[str] = []
     threads = []
@@ -91,7 +111,8 @@ def run(physics_args: Sequence[str], firmware_args: Sequence[str], out: TextIO |
         for child in (physics, firmware):
             child.process = subprocess.Popen(
                 child.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                env=env, start_new_session=True,
+                encoding="utf-8", errors="replace", env=env, start_new_session=True,
+                preexec_fn=_die_with_parent,
             )
             t = threading.Thread(target=_relay, args=(child, child.process.stdout, err, ready,
                                                       ready_line, True), daemon=True)

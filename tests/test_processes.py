@@ -203,3 +203,37 @@ def test_firmware_without_a_physics_says_so_and_exits_3():
                           timeout=60)
     assert done.returncode == 3
     assert "physics at 127.0.0.1:9262 silent for 0.5 s" in done.stderr
+
+
+def test_a_hangup_of_the_launcher_stops_both_children():
+    proc = start_vehicle("--instance", "27")
+    read_ready(proc)
+    kids = children_of(proc.pid)
+    proc.send_signal(signal.SIGHUP)
+    proc.communicate(timeout=30)
+    assert proc.returncode == 0
+    time.sleep(0.3)
+    for pid in kids.values():
+        assert not Path(f"/proc/{pid}/cmdline").exists() or not Path(
+            f"/proc/{pid}/cmdline").read_bytes()
+
+
+def test_children_die_with_a_killed_launcher():
+    proc = start_vehicle("--instance", "28")
+    read_ready(proc)
+    kids = children_of(proc.pid)
+    proc.kill()
+    proc.wait(10)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(Path(f"/proc/{p}/cmdline").exists() and Path(
+            f"/proc/{p}/cmdline").read_bytes() for p in kids.values()):
+        time.sleep(0.1)
+    assert not any(Path(f"/proc/{p}/cmdline").exists() and Path(
+        f"/proc/{p}/cmdline").read_bytes() for p in kids.values())
+
+
+def test_abbreviated_options_are_refused():
+    done = subprocess.run([*SITL, "--par", "x.parm"], capture_output=True, text=True,
+                          timeout=30)
+    assert done.returncode == 2
+    assert "unrecognized arguments: --par" in done.stderr

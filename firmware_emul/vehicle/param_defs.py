@@ -190,7 +190,8 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     *_stream_rates(),
     _i("INS_GYRO_FILTER", 20, 0, 256, "Hz", "Gyro low-pass cutoff, 0 = off"),
     _i("INS_ACCEL_FILTER", 20, 0, 256, "Hz", "Accelerometer low-pass cutoff, 0 = off"),
-    _i("SCHED_LOOP_RATE", 500, 50, 2000, "Hz", "Main (attitude) loop rate"),
+    _i("SCHED_LOOP_RATE", 500, 500, 500, "Hz",
+       "Main (attitude) loop rate; fixed: the physics exchanges a frame every 2 ms"),
 )
 """Every parameter of the vehicle."""
 
