@@ -250,7 +250,9 @@ class Firmware:
             alt_leash_down=_leash(float(v["PILOT_SPEED_DN"]) / 100.0, p.as_float("PSC_POSZ_P")),
             hover_thrust=self.airframe.hover_thrust,
             max_thrust=self.airframe.max_thrust,
-            takeoff_alt=p.as_float("PILOT_TKOFF_ALT") / 100.0,
+            rtl_speed=(p.as_float("RTL_SPEED") or p.as_float("WPNAV_SPEED")) / 100.0,
+            rtl_alt_final=p.as_float("RTL_ALT_FINAL") / 100.0,
+            rtl_loiter_s=p.as_float("RTL_LOIT_TIME") / 1000.0,
         )
         if self.nav is None:
             self.nav = Navigator(self.position_ctl, limits)

@@ -108,7 +108,9 @@ class NavLimits:
     alt_leash_down: float
     hover_thrust: float
     max_thrust: float
-    takeoff_alt: float
+    rtl_speed: float
+    rtl_alt_final: float
+    rtl_loiter_s: float
 
 
 class Navigator:
@@ -331,19 +333,31 @@ class Navigator:
         return math.hypot(self.target_ne[0] - nav.north, self.target_ne[1] - nav.east)
 
     def _rtl(self, nav: NavState) -> Setpoint:
+        """RTL as ArduCopter: climb to RTL_ALT (or stay higher), return at RTL_SPEED, loiter
+        RTL_LOIT_TIME above home, then land (or, with RTL_ALT_FINAL, descend to it and hold)."""
         lim = self.limits
         if self.rtl_stage == "climb":
             self.target_alt = max(lim.rtl_alt, nav.altitude)
             if nav.altitude >= self.target_alt - 0.5:
                 self.rtl_stage = "return"
                 self.target_ne = self.home_ne
+                self._set_leg_speed(lim.rtl_speed)
         elif self.rtl_stage == "return":
             self.target_ne = self.home_ne
             if self._distance_to_target(nav) < lim.wp_radius:
-                self.rtl_stage = "land"
+                self.rtl_stage = "loiter"
+                self.loiter_until_us = nav.t_us + round(lim.rtl_loiter_s * 1e6)
+                self._set_leg_speed(self.speed)
+        elif self.rtl_stage == "loiter" and nav.t_us >= (self.loiter_until_us or 0):
+            self.rtl_stage = "land" if lim.rtl_alt_final <= 0.0 else "final"
+            self.target_alt = lim.rtl_alt_final
         if self.rtl_stage == "land":
             return self._land(nav)
         return self._hold(nav)
+
+    def _set_leg_speed(self, speed: float) -> None:
+        """The position controller's speed for one leg (the commanded speed stays)."""
+        self.pos_ctl.gains = replace(self.pos_ctl.gains, wpnav_speed=speed)
 
     # -- AUTO --------------------------------------------------------------------------------
 

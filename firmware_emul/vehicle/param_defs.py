@@ -84,7 +84,6 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
        "ours: firmware time without a sensor frame before the sensor-link failsafe"),
     _f("FS_SENS_DISARM", 3, 0, 60, "s",
        "ours: time after the sensor-link failsafe's LAND at which the motors are disarmed"),
-    _i("BATT_MONITOR", 4, 0, 4, "", "Battery monitor: 0 none, 4 voltage and current"),
     _i("BATT_CAPACITY", 5000, 0, 1000000, "mAh", "Battery capacity (the 4S 5.0 Ah pack)"),
     _f("BATT_LOW_VOLT", 14.0, 0, 100, "V",
        "Low-battery failsafe voltage (3.5 V per cell of 4S), 0 = off"),
@@ -138,14 +137,12 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _f("PSC_VELXY_IMAX", 1000, 0, 4500, "cm/s^2", "Horizontal velocity PID integrator limit"),
     _f("PSC_VELXY_FLTD", 5.0, 0, 100, "Hz", "Horizontal velocity PID derivative filter cutoff"),
     # --- pilot, navigation, RTL, land --------------------------------------------------
-    _f("PILOT_TKOFF_ALT", 0, 0, 1000, "cm", "Pilot takeoff altitude, 0 = none"),
     _i("PILOT_SPEED_UP", 250, 50, 500, "cm/s", "Largest pilot climb rate"),
     _i("PILOT_SPEED_DN", 0, 0, 500, "cm/s", "Largest pilot descent rate, 0 = PILOT_SPEED_UP"),
     _f("WPNAV_SPEED", 500, 20, 2000, "cm/s", "Horizontal speed between waypoints"),
     _f("WPNAV_SPEED_UP", 250, 10, 1000, "cm/s", "Climb rate between waypoints"),
     _f("WPNAV_SPEED_DN", 150, 10, 500, "cm/s", "Descent rate between waypoints"),
     _f("WPNAV_RADIUS", 200, 5, 1000, "cm", "Distance at which a waypoint counts as reached"),
-    _f("WPNAV_ACCEL", 250, 50, 500, "cm/s^2", "Horizontal acceleration between waypoints"),
     _i("RTL_ALT", 1500, 200, 300000, "cm", "RTL return altitude above home"),
     _i("RTL_ALT_FINAL", 0, 0, 1000, "cm", "RTL final altitude, 0 = land"),
     _i("RTL_SPEED", 0, 0, 2000, "cm/s", "RTL horizontal speed, 0 = WPNAV_SPEED"),
@@ -167,7 +164,6 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _f("FRAME_THRUST_K", 0.01149, 1e-6, 1, "N s^2", "ours: rotor thrust coefficient (paper b)"),
     _f("FRAME_DRAG_K", 0.001, 1e-7, 1, "N m s^2", "ours: rotor drag-torque coefficient (paper d)"),
     _f("FRAME_WMAX", 35.0, 1, 10000, "rad/s", "ours: rotor speed at full command"),
-    _f("FRAME_MOT_TC", 0.04, 0, 1, "s", "ours: motor first-order lag time constant"),
     # --- geofence ------------------------------------------------------------------------
     _i("FENCE_ENABLE", 0, 0, 1, "", "Geofence: 0 off, 1 on"),
     _i("FENCE_TYPE", 3, 0, 7, "", "Fence kinds, bitmask: 1 max altitude, 2 circle, 4 polygons"),
@@ -188,8 +184,6 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _f("COMPASS_OFS_Z", -20.0, -400, 400, "mGauss", "Compass offset Z, added to the reading"),
     # --- telemetry, sensors, scheduler -------------------------------------------------
     *_stream_rates(),
-    _i("INS_GYRO_FILTER", 20, 0, 256, "Hz", "Gyro low-pass cutoff, 0 = off"),
-    _i("INS_ACCEL_FILTER", 20, 0, 256, "Hz", "Accelerometer low-pass cutoff, 0 = off"),
     _i("SCHED_LOOP_RATE", 500, 500, 500, "Hz",
        "Main (attitude) loop rate; fixed: the physics exchanges a frame every 2 ms"),
 )
