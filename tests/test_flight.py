@@ -286,7 +286,7 @@ def _limits() -> NavLimits:
                      speed_down=1.5, wp_radius=2.0, rtl_alt=15.0, land_speed=0.5,
                      land_speed_high=1.5, land_alt_low=10.0, pilot_yaw_rate=math.pi / 2,
                      alt_leash_up=2.5, alt_leash_down=1.5, hover_thrust=22.563,
-                     max_thrust=56.3, takeoff_alt=0.0)
+                     max_thrust=56.3, rtl_speed=5.0, rtl_alt_final=0.0, rtl_loiter_s=5.0)
 
 
 def _nav(altitude: float) -> NavState:
