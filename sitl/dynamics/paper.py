@@ -47,6 +47,18 @@ def check_terms(without: Iterable[str], allowed: Iterable[str] = TERMS) -> froze
     return names
 
 
+def euler_coupling(p: QuadParams, off: frozenset[str]) -> Vec3:
+    """Coefficients of the Euler coupling -Omega x (I Omega), eq (50), per axis:
+    ((Iz - Iy)/Ix, (Ix - Iz)/Iy, (Iy - Ix)/Iz), zero where a switch takes the term off
+    (``euler-coupling`` all three, ``euler-coupling-x`` eq (52) only)."""
+    coupling = "euler-coupling" not in off
+    return (
+        (p.Iz - p.Iy) / p.Ix if coupling and "euler-coupling-x" not in off else 0.0,
+        (p.Ix - p.Iz) / p.Iy if coupling else 0.0,
+        (p.Iy - p.Ix) / p.Iz if coupling else 0.0,
+    )
+
+
 class PaperModel:
     """Eqs (42)-(51) as printed, integrated with classic fixed-step RK4.
 
@@ -65,10 +77,7 @@ class PaperModel:
         self._body_coriolis = 0.0 if "body-coriolis" in off else 2.0
         self._rotor_coriolis = 0.0 if "rotor-coriolis" in off else 2.0 * p.m_w / p.m
         self._rotor_gyro = 0.0 if "rotor-gyro" in off else 1.0
-        coupling = "euler-coupling" not in off
-        self._ex = (p.Iz - p.Iy) / p.Ix if coupling and "euler-coupling-x" not in off else 0.0
-        self._ey = (p.Ix - p.Iz) / p.Iy if coupling else 0.0
-        self._ez = (p.Iy - p.Ix) / p.Iz if coupling else 0.0
+        self._ex, self._ey, self._ez = euler_coupling(p, off)
 
     # -- state helpers ------------------------------------------------------------------
 

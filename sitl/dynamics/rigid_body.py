@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 
-from sitl.dynamics.paper import ZERO3, State, Vec3, check_terms
+from sitl.dynamics.paper import ZERO3, State, Vec3, check_terms, euler_coupling
 from sitl.frames import euler_to_quat, quat_to_euler
 from sitl.params import PAPER, QuadParams
 
@@ -47,10 +47,7 @@ class RigidBodyModel:
         p = params
         self._transport = 0.0 if "body-coriolis" in off else 1.0
         self._rotor_gyro = 0.0 if "rotor-gyro" in off else 1.0
-        coupling = "euler-coupling" not in off
-        self._ex = (p.Iz - p.Iy) / p.Ix if coupling and "euler-coupling-x" not in off else 0.0
-        self._ey = (p.Ix - p.Iz) / p.Iy if coupling else 0.0
-        self._ez = (p.Iy - p.Ix) / p.Iz if coupling else 0.0
+        self._ex, self._ey, self._ez = euler_coupling(p, off)
 
     def initial_state(
         self,
