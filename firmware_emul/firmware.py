@@ -461,7 +461,7 @@ class Firmware:
             self.position.set_origin(fix.lat_deg, fix.lon_deg)
             self.nav.origin_latlon = (fix.lat_deg, fix.lon_deg)
             if self.home is None:
-                self._set_home_here(fix)
+                self._set_home_here(fix, baro_zero=True)
             else:  # a home set before the first fix: place it now
                 self.nav.home_ne = local_tangent_plane(self.home[0], self.home[1],
                                                        fix.lat_deg, fix.lon_deg)
@@ -470,13 +470,16 @@ class Firmware:
         if self.position.usable(fix):
             self.ahrs.update_gps_velocity(fix.t_us, fix.vel_ned)
 
-    def _set_home_here(self, fix=None) -> None:
+    def _set_home_here(self, fix=None, baro_zero: bool = False) -> None:
+        """Home at the vehicle's position; ``baro_zero`` when the baro altitude is zero here
+        (the first fix on the ground, arming), so home is also where altitudes start."""
         fix = fix or self.sensors.gps.latest()
         if fix is None or fix.fix_type < 3:
             return
         alt_up = self.altitude.estimate().altitude if self.altitude.estimate().valid else 0.0
         self.home = (fix.lat_deg, fix.lon_deg, fix.alt_msl_m - alt_up)
-        self.zero_msl = self.home[2]
+        if baro_zero:
+            self.zero_msl = self.home[2]
         self.nav.home_msl = self.home[2]
         if self.origin is not None:
             self.nav.home_ne = local_tangent_plane(fix.lat_deg, fix.lon_deg, self.origin[0],
@@ -570,7 +573,7 @@ class Firmware:
                 self._text(MAV_SEVERITY_CRITICAL, reason)
             return CommandOutcome(Result.FAILED, reasons[0])
         self.altitude.rezero()
-        self._set_home_here()
+        self._set_home_here(baro_zero=True)
         self.landed = True
         self.nav.enter(self.modes.mode, self.nav_state())
         self._text(MAV_SEVERITY_INFO, "Arming motors")
