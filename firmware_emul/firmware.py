@@ -633,6 +633,9 @@ class Firmware:
             return CommandOutcome(Result.FAILED, f"{what}: mode must be GUIDED")
         if not self.position_valid:
             return CommandOutcome(Result.FAILED, f"{what}: no position estimate")
+        if self.landed and not self.nav.taking_off:
+            # As ArduCopter: on the ground a position target waits for a NAV_TAKEOFF.
+            return CommandOutcome(Result.TEMPORARILY_REJECTED, f"{what}: take off first")
         return None
 
     def reposition(self, lat_deg: float, lon_deg: float, relative_alt_m: float) -> CommandOutcome:

@@ -195,3 +195,14 @@ def test_auto_starts_a_finished_mission_again():
     assert fw.set_mode(Mode.LOITER).ok
     assert fw.set_mode(Mode.AUTO).ok
     assert not fw.nav.mission_done and fw.nav.mission_index == 1
+
+
+def test_a_position_target_on_the_ground_waits_for_a_takeoff():
+    sim = InProcessSim()
+    fw = sim.firmware
+    assert sim.run_until(lambda s: fw.set_mode(Mode.GUIDED).ok, 20.0)
+    assert sim.run_until(lambda s: fw.arm().ok, 20.0)
+    outcome = fw.set_position_target_ned(0.0, 0.0, -10.0)
+    assert outcome.result == Result.TEMPORARILY_REJECTED and "take off first" in outcome.reason
+    sim.run_for(2.0)
+    assert sim.world.outputs()[2] < 0.05  # still on the ground
