@@ -82,6 +82,11 @@ MAVLINK_ONLY_PREFIXES = ("SR0_", "SR1_", "SR2_")
 CONTROLLER_PREFIXES = ("ATC_", "PAP_", "PSC_", "FRAME_", "MOT_SPIN_MIN", "MOT_SPIN_MAX",
                        "PILOT_SPEED", "PILOT_ACCEL", "ANGLE_MAX", "WPNAV_SPEED")
 
+#: A landing that stops descending for this long [s] has touched down; the thrust is then
+#: spooled down from hover to nothing within TOUCHDOWN_SPOOL_S [s].
+TOUCHDOWN_S = 0.3
+TOUCHDOWN_SPOOL_S = 0.5
+
 #: A pilot input (RC override / MANUAL_CONTROL) older than this is dropped [us].
 PILOT_INPUT_TIMEOUT_US = 1_000_000
 
@@ -154,6 +159,7 @@ class Firmware:
         self.limits = (False, False, False)
         self.thrust_limited = False
         self.thrust_demand = 0.0
+        self._touchdown_s = 0.0
         self.last_sensor_us: int | None = None
         self.stale_frames = 0
         self.truth = None
@@ -359,13 +365,32 @@ class Firmware:
             thrust = self.altitude_ctl.update_climb(sp.climb or 0.0, alt_est.climb_rate,
                                                     accel_up, att.roll, att.pitch, dt,
                                                     self.thrust_limited).thrust
-        torque = self.attitude_ctl.update(AttitudeTarget(sp.roll, sp.pitch, sp.yaw, sp.yaw_rate),
-                                          att, dt, self.limits)
+        if self._touching_down(sp, alt_est.climb_rate, dt):
+            # Descending on command but no longer moving: the ground. Spool the thrust down
+            # (within TOUCHDOWN_SPOOL_S) so the land detector sees a low throttle, and let the
+            # attitude loop rest: the legs hold the airframe, integrators would only wind up.
+            hover = self.airframe.hover_thrust
+            thrust = min(thrust, max(0.0, self.thrust_demand - hover * dt / TOUCHDOWN_SPOOL_S))
+            self.attitude_ctl.reset()
+            torque = self.attitude_ctl.update(AttitudeTarget(att.roll, att.pitch, att.yaw),
+                                              att, dt, self.limits)
+        else:
+            torque = self.attitude_ctl.update(
+                AttitudeTarget(sp.roll, sp.pitch, sp.yaw, sp.yaw_rate), att, dt, self.limits)
         out = self.mixer.mix(thrust, torque.tx, torque.ty, torque.tz)
         self.limits = out.limit_rpy
         self.thrust_limited = out.limit_thrust_up or out.limit_thrust_down
         self.thrust_demand = thrust
         self.motors = out.motors
+
+    def _touching_down(self, sp, climb_rate: float, dt: float) -> bool:
+        """A landing that has stopped descending for TOUCHDOWN_S: on the ground."""
+        landing = mode_info(self.modes.mode).is_landing or self.nav.landing
+        if landing and sp.climb is not None and sp.climb < 0.0 and abs(climb_rate) < 0.15:
+            self._touchdown_s += dt
+        else:
+            self._touchdown_s = 0.0
+        return self._touchdown_s >= TOUCHDOWN_S
 
     def _position_loop(self) -> None:
         if not self.arming.armed:
