@@ -308,4 +308,5 @@ def test_the_link_pulls_in_nothing_of_the_physics() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == str(["sitl", "sitl.link", "sitl.link.codec", "sitl.link.inprocess",
-                               "sitl.link.udp", "sitl.samples"])
+                               "sitl.link.serving", "sitl.link.shm", "sitl.link.udp",
+                               "sitl.samples"])

@@ -64,6 +64,7 @@ from sitl.link.codec import (
     PeerSilent,
     VersionMismatch,
 )
+from sitl.link.serving import serve_frames
 from sitl.link.udp import (
     DEFAULT_RETRY_INTERVAL_S,
     DEFAULT_SILENCE_TIMEOUT_S,
@@ -652,15 +653,7 @@ class ShmFirmwareLink(_ShmEndpoint):
         (its BYE reason, or that it stayed silent for timeout_s, default the silence
         timeout). For firmwares without a failsafe of their own (tests, benches)."""
         wait = self.silence_timeout_s if timeout_s is None else timeout_s
-        while True:
-            try:
-                frame = self.recv_sensors(wait)
-            except PeerBye as bye:
-                return str(bye)
-            if frame is None:
-                return (f"physics at {self.where} silent for {wait} s after frame "
-                        f"{self._answered}")
-            self.send_actuators(firmware(frame))
+        return serve_frames(self, firmware, wait, self.where)
 
     def close(self, reason: str = "firmware stopped") -> None:
         """Say BYE to the physics (if connected), unmap, and remove the firmware's lock."""

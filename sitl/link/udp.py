@@ -43,6 +43,7 @@ from sitl.link.codec import (
     PeerSilent,
     VersionMismatch,
 )
+from sitl.link.serving import serve_frames
 from sitl.samples import ActuatorFrame, SensorFrame
 
 Address = tuple[str, int]
@@ -499,15 +500,7 @@ class UdpFirmwareLink(_Endpoint):
         (its BYE reason, or that it stayed silent for timeout_s, default the silence
         timeout). For firmwares without a failsafe of their own (tests, benches)."""
         wait = self.silence_timeout_s if timeout_s is None else timeout_s
-        while True:
-            try:
-                frame = self.recv_sensors(wait)
-            except PeerBye as bye:
-                return str(bye)
-            if frame is None:
-                return (f"physics at {_fmt(self.physics)} silent for {wait} s after frame "
-                        f"{self._answered}")
-            self.send_actuators(firmware(frame))
+        return serve_frames(self, firmware, wait, _fmt(self.physics))
 
     def close(self, reason: str = "firmware stopped") -> None:
         """Say BYE to the physics (if connected) and release the socket."""
