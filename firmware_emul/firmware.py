@@ -160,6 +160,7 @@ class Firmware:
         self.thrust_limited = False
         self.thrust_demand = 0.0
         self._touchdown_s = 0.0
+        self._position_lost = False
         self.last_sensor_us: int | None = None
         self.stale_frames = 0
         self.truth = None
@@ -429,6 +430,7 @@ class Firmware:
             self.sensor_failsafe.check(now, self.last_sensor_us, armed, landed),
             self._fence_check(armed, landed, pos_ok),
             self._pilot_check(armed, landed),
+            self._position_check(armed, landed, pos_ok),
         ]
         for event in events:
             if event is not None:
@@ -458,6 +460,20 @@ class Firmware:
             self.fence.zones = ()
             return CommandOutcome(Result.DENIED, f"Fence: {exc}")
         return ACCEPTED
+
+    def _position_check(self, armed: bool, landed: bool, pos_ok: bool) -> FailsafeEvent | None:
+        """ArduPilot's EKF failsafe: flying in a mode that needs a position without one
+        lands (LAND holds level without a position); reported once per loss."""
+        needs = mode_info(self.modes.mode).requires_position
+        if not (armed and not landed and needs and not pos_ok):
+            if pos_ok:
+                self._position_lost = False
+            return None
+        if self._position_lost:
+            return None
+        self._position_lost = True
+        return FailsafeEvent("EKF", True, FailsafeAction.LAND,
+                             "EKF failsafe: position lost; LAND", MAV_SEVERITY_CRITICAL)
 
     def _pilot_check(self, armed: bool, landed: bool) -> FailsafeEvent | None:
         """A pilot who flew in STABILIZE and whose input stopped: LAND (ArduPilot's radio
@@ -867,7 +883,7 @@ class Firmware:
                      max(0, min(100, round(100.0 * (1.0 - self.consumed_mah / capacity)))))
         mode = self.modes.mode
         failsafe = (self.gcs_failsafe.active or self.battery_failsafe.active
-                    or self.sensor_failsafe.active or self.fence.active)
+                    or self.sensor_failsafe.active or self.fence.active or self._position_lost)
         landing = mode_info(mode).is_landing or self.nav.landing
         flags = EKF_FLAGS_ATTITUDE if att.converged else 0
         if nav.position_valid:

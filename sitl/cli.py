@@ -171,6 +171,8 @@ def add_world_options(p: argparse.ArgumentParser) -> None:
                    help="a 1-cosine discrete gust (repeatable)")
     p.add_argument("--impulse", action="append", metavar="START,DUR,FX,FY,FZ,TX,TY,TZ",
                    help="a body-frame force/torque impulse [s, N, N m] (repeatable)")
+    p.add_argument("--gps-outage", action="append", metavar="START,DURATION",
+                   help="the GPS loses its fix for DURATION s from START s (repeatable)")
 
 
 LINKS = ("udp", "shm")  #: the physics link transports
@@ -184,6 +186,19 @@ def add_link_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pipeline", action="store_true",
                    help="pipelined lockstep: the physics integrates the next interval while "
                    "the firmware computes (each motor command acts one exchange, 2 ms, later)")
+
+
+def _gps_outage(text: str) -> tuple[float, float]:
+    """START,DURATION [s] of a GPS outage; ValueError naming the text otherwise."""
+    parts = text.split(",")
+    try:
+        start, duration = (float(x) for x in parts)
+    except ValueError:
+        raise ValueError(f"--gps-outage {text!r}: expected START,DURATION in seconds") from None
+    if not (math.isfinite(start) and start >= 0.0 and math.isfinite(duration)
+            and duration > 0.0):
+        raise ValueError(f"--gps-outage {text!r}: need START >= 0 and DURATION > 0")
+    return (start, duration)
 
 
 def world_config(args: argparse.Namespace):
@@ -209,6 +224,7 @@ def world_config(args: argparse.Namespace):
             turbulence_w20=parse_turbulence(args.turbulence) if args.turbulence else 0.0,
             gusts=tuple(parse_gust(g) for g in args.gust or ()),
             impulses=tuple(parse_impulse(i) for i in args.impulse or ()),
+            gps_outages=tuple(_gps_outage(text) for text in args.gps_outage or ()),
         )
     except ValueError as exc:
         raise UsageError(str(exc)) from None

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -92,6 +92,8 @@ class WorldConfig:
         home: geodetic origin of EF and the initial heading.
         steady_wind_nwu: steady wind [m/s, NWU]; turbulence_w20: Dryden intensity [m/s] (0 off);
         gusts: discrete gusts; impulses: scheduled disturbances.
+        gps_outages: (start [s], duration [s]) windows in which the GPS receiver has no fix
+            (it keeps reporting, fix type 0 and no satellites, as a receiver that lost the sky).
         start_position: initial position [m, NWU] (the vehicle starts at rest).
     """
 
@@ -116,6 +118,7 @@ class WorldConfig:
     turbulence_w20: float = 0.0
     gusts: tuple[DiscreteGust, ...] = ()
     impulses: tuple[Impulse, ...] = ()
+    gps_outages: tuple[tuple[float, float], ...] = ()
     start_position: Vec3 = ZERO3
 
     @classmethod
@@ -177,6 +180,7 @@ class World:
         self._air_temperature_c = start_air.temperature_k - 273.15
         self._imu_fifo: list[ImuSample] = []
         self._frame = 0
+        self.gps_outages: tuple[tuple[float, float], ...] = tuple(c.gps_outages)
         self._pending: dict[str, object] = {}
         self._due_us = {"baro": 0, "power": 0, "gps": 0, "mag": 0, "truth": 0}
         if c.sensors:
@@ -324,7 +328,11 @@ class World:
             self._pending["power"] = self.power_meter.sample(t_us, volts, amps)
         if t_us >= due["gps"]:
             due["gps"] += self.gps.period_us
-            self._pending["gps"] = self.gps.sample(t_us, p, v_ef)
+            fix = self.gps.sample(t_us, p, v_ef)
+            if self._gps_out(t_us):
+                fix = replace(fix, fix_type=0, num_sats=0, h_acc_m=99.0, v_acc_m=99.0,
+                              s_acc_mps=9.9)
+            self._pending["gps"] = fix
         if t_us >= due["mag"]:
             due["mag"] += self.mag.period_us
             self._pending["mag"] = self.mag.sample(t_us, euler)
@@ -339,6 +347,18 @@ class World:
         roll, pitch, yaw = euler_paper_to_ned(*euler)
         return TruthSample(t_us, roll, pitch, yaw, rates_paper_to_frd(*omega), lat, lon, alt,
                            nwu_to_ned(v_ef))
+
+    def _gps_out(self, t_us: int) -> bool:
+        """Whether the GPS has no fix at t_us (a configured outage window)."""
+        return any(round(start * 1e6) <= t_us < round((start + duration) * 1e6)
+                   for start, duration in self.gps_outages)
+
+    def add_gps_outage(self, start_s: float, duration_s: float) -> None:
+        """Schedule a GPS outage (times in simulated seconds)."""
+        if not (math.isfinite(start_s) and math.isfinite(duration_s) and duration_s > 0.0):
+            raise ValueError(f"GPS outage start {start_s!r} s, duration {duration_s!r} s: "
+                             f"need finite numbers and a positive duration")
+        self.gps_outages = (*self.gps_outages, (start_s, duration_s))
 
     def take_sensor_frame(self) -> SensorFrame:
         """Everything measured since the previous frame: every IMU sample (oldest first) and

@@ -206,3 +206,15 @@ def test_a_position_target_on_the_ground_waits_for_a_takeoff():
     assert outcome.result == Result.TEMPORARILY_REJECTED and "take off first" in outcome.reason
     sim.run_for(2.0)
     assert sim.world.outputs()[2] < 0.05  # still on the ground
+
+
+def test_a_gps_outage_in_guided_lands_and_reports_it():
+    sim = airborne(altitude=6.0)
+    fw = sim.firmware
+    sim.world.add_gps_outage(sim.t_us * 1e-6 + 0.5, 60.0)
+    assert sim.run_until(lambda s: fw.modes.mode == Mode.LAND, 5.0)
+    texts = [t for _, t in fw.statustexts()]
+    assert "EKF failsafe: position lost; LAND" in texts
+    assert fw.telemetry().system_status == 5  # CRITICAL
+    assert sim.run_until(lambda s: not fw.arming.armed, 40.0)  # landed level, disarmed
+    assert lean_deg(sim) < 1.0

@@ -237,3 +237,11 @@ def test_abbreviated_options_are_refused():
                           timeout=30)
     assert done.returncode == 2
     assert "unrecognized arguments: --par" in done.stderr
+
+
+def test_a_bad_gps_outage_is_one_line_and_exit_2():
+    done = subprocess.run([*SITL, "--gps-outage", "5"], capture_output=True, text=True,
+                          timeout=30)
+    assert done.returncode == 2
+    assert done.stderr.strip() == ("sitl: error: --gps-outage '5': expected START,DURATION "
+                                   "in seconds")

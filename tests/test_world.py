@@ -182,3 +182,18 @@ def test_impulses_and_gusts_added_while_running():
     phi, y = world.outputs()[6], world.outputs()[1]
     assert phi > 0.01
     assert y < 0.0
+
+
+def test_a_gps_outage_reports_no_fix_for_its_window():
+    world = World(WorldConfig(seed=1, gps_outages=((0.4, 0.6),)))
+    fixes = []
+    for _ in range(1500):
+        world.step((0.0,) * 4)
+        frame = world.take_sensor_frame()
+        if frame.gps is not None:
+            fixes.append((frame.gps.t_us, frame.gps.fix_type, frame.gps.num_sats))
+    assert all(f == 3 for t, f, _ in fixes if t < 400_000 or t >= 1_000_000)
+    assert all(f == 0 and n == 0 for t, f, n in fixes if 400_000 <= t < 1_000_000)
+    assert any(400_000 <= t < 1_000_000 for t, _, _ in fixes)
+    with pytest.raises(ValueError, match="GPS outage"):
+        world.add_gps_outage(1.0, 0.0)
