@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import struct
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from sitl.samples import (
@@ -480,6 +481,10 @@ def decode_with_header(data: bytes) -> tuple[Header, Message]:
 def decode(data: bytes) -> Message:
     """Decode one datagram into its message (see decode_with_header)."""
     return decode_with_header(data)[1]
+
+
+#: Decides whether a firmware accepts a run: None to accept, else the reason to refuse.
+AcceptRun = Callable[[Hello], "str | None"]
 
 
 def hello_problem(hello: Hello) -> str | None:

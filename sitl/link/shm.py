@@ -501,10 +501,6 @@ class ShmPhysicsLink(_ShmEndpoint):
         self.close()
 
 
-#: Decides whether a firmware accepts a run: None to accept, else the reason to refuse.
-AcceptRun = Callable[[Hello], str | None]
-
-
 class ShmFirmwareLink(_ShmEndpoint):
     """The firmware end: maps a live physics's segment and answers its sensor frames.
 
@@ -565,7 +561,7 @@ class ShmFirmwareLink(_ShmEndpoint):
         return fd
 
     def connect(self, timeout_s: float | None = None,
-                accept: AcceptRun = codec.hello_problem) -> Hello:
+                accept: codec.AcceptRun = codec.hello_problem) -> Hello:
         """Wait for a live segment, send CONNECT, wait for HELLO; answer with HELLO_ACK,
         accepted if ``accept(hello)`` returns None. Return the HELLO.
 

@@ -362,10 +362,6 @@ class UdpPhysicsLink(_Endpoint):
         self.close()
 
 
-#: Decides whether a firmware accepts a run: None to accept, else the reason to refuse.
-AcceptRun = Callable[[Hello], str | None]
-
-
 class UdpFirmwareLink(_Endpoint):
     """The firmware end: connects to a physics and answers its sensor frames.
 
@@ -401,7 +397,7 @@ class UdpFirmwareLink(_Endpoint):
             self._version_refused = f"physics at {_fmt(addr)} refused: {reason}"
 
     def connect(self, timeout_s: float | None = None,
-                accept: AcceptRun = codec.hello_problem) -> Hello:
+                accept: codec.AcceptRun = codec.hello_problem) -> Hello:
         """Send CONNECT (again every retry interval) until the physics sends HELLO; answer
         with HELLO_ACK, accepted if ``accept(hello)`` returns None. Return the HELLO.
 
