@@ -53,6 +53,7 @@ from sitl.samples import ImuSample, MagSample, SensorFrame
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
+TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -209,7 +210,12 @@ class MahonyFilter:
         self._t_gps_us = t_us
 
     def update_imu(self, sample: ImuSample) -> None:
-        """One IMU sample: gyro [rad/s, FRD], specific force [m/s^2, FRD]."""
+        """One IMU sample: gyro [rad/s, FRD], specific force [m/s^2, FRD].
+
+        Written for speed (it runs at every IMU sample): the freshness checks, the
+        quaternion rotation q * exp(omega dt / 2) and R(q) f + (0, 0, g) are inlined, the
+        rotation matrix of q is formed once, and the clamps are if-branches (each the
+        exact min/max it replaces)."""
         gx, gy, gz = sample.gyro
         fx, fy, fz = sample.accel
         if not math.isfinite(gx + gy + gz + fx + fy + fz):  # a NaN or inf in any of them
@@ -219,85 +225,134 @@ class MahonyFilter:
         if not self.aligned:
             self._align(sample)
             return
-        dt = (sample.t_us - self._t_us) * 1e-6
+        t_us = sample.t_us
+        dt = (t_us - self._t_us) * 1e-6
         if dt <= 0.0:
-            raise ValueError(f"IMU sample time must increase: {sample.t_us} after {self._t_us}")
-        self._t_us = sample.t_us
-        aligning = sample.t_us - self._t_align_us < g.align_time_s * 1e6
+            raise ValueError(f"IMU sample time must increase: {t_us} after {self._t_us}")
+        self._t_us = t_us
+        aligning = t_us - self._t_align_us < g.align_time_s * 1e6
         kp = g.kp_align if aligning else g.ahrs_rp_p
         kp_yaw = g.kp_align if aligning else g.ahrs_yaw_p
+        vel = self._vel
+        gps_fresh = vel is not None and t_us - self._t_gps_us <= g.gps_timeout_s * 1e6
 
         w, x, y, z = self._q
+        # R(q), body FRD -> NED, row by row
+        xx, yy, zz = x * x, y * y, z * z
+        xy_wz, xy__wz = x * y - w * z, x * y + w * z
+        xz_wy, xz__wy = x * z - w * y, x * z + w * y
+        yz_wx, yz__wx = y * z - w * x, y * z + w * x
+        r00, r01, r02 = 1.0 - 2.0 * (yy + zz), 2.0 * xy_wz, 2.0 * xz__wy
+        r10, r11, r12 = 2.0 * xy__wz, 1.0 - 2.0 * (xx + zz), 2.0 * yz_wx
+        r20, r21, r22 = 2.0 * xz_wy, 2.0 * yz__wx, 1.0 - 2.0 * (xx + yy)
         f_norm = math.sqrt(fx * fx + fy * fy + fz * fz)
         ex = ey = ez = 0.0  # tilt error [rad, body]
-        aided = not aligning and self._gps_fresh()
-        if aided:
+        if not aligning and gps_fresh:
             # Velocity reference: e_vel = (f_hat x R^T dv) / g, R^T dv as the rows of R.
             kt, kb = g.gps_tilt_p, g.gps_bias_i
             dn, de, dd = self._dv
-            bx_ = (1.0 - 2.0 * (y * y + z * z)) * dn + 2.0 * (x * y + w * z) * de + 2.0 * (
-                x * z - w * y) * dd
-            by_ = 2.0 * (x * y - w * z) * dn + (1.0 - 2.0 * (x * x + z * z)) * de + 2.0 * (
-                y * z + w * x) * dd
-            bz_ = 2.0 * (x * z + w * y) * dn + 2.0 * (y * z - w * x) * de + (
-                1.0 - 2.0 * (x * x + y * y)) * dd
+            bx_ = r00 * dn + r10 * de + r20 * dd
+            by_ = r01 * dn + r11 * de + r21 * dd
+            bz_ = r02 * dn + r12 * de + r22 * dd
             if f_norm > 0.0:
                 k = 1.0 / (f_norm * g.gravity)
                 ex = k * (fy * bz_ - fz * by_)
                 ey = k * (fz * bx_ - fx * bz_)
                 ez = k * (fx * by_ - fy * bx_)
             # a tilt error phi leaves a velocity innovation of about g phi / Kv
-            tilt = min(math.pi, g.gps_vel_p * math.sqrt(ex * ex + ey * ey + ez * ez))
+            tilt = g.gps_vel_p * math.sqrt(ex * ex + ey * ey + ez * ez)
+            if not tilt < math.pi:
+                tilt = math.pi
         else:
             # Gravity reference: the expected down in body axes is the third row of R.
             kt, kb = kp, g.ki
-            dx = 2.0 * (x * z - w * y)
-            dy = 2.0 * (y * z + w * x)
-            dz = 1.0 - 2.0 * (x * x + y * y)
             weight = 0.0
             if f_norm > 0.0:
                 weight = 1.0 - abs(f_norm - g.gravity) / (g.accel_gate * g.gravity)
             if weight > 0.0:
-                weight = min(1.0, weight)
+                if not weight < 1.0:
+                    weight = 1.0
                 vx, vy, vz = -fx / f_norm, -fy / f_norm, -fz / f_norm  # measured down
-                ex = weight * (vy * dz - vz * dy)  # v x v_est
-                ey = weight * (vz * dx - vx * dz)
-                ez = weight * (vx * dy - vy * dx)
-                tilt = math.asin(min(1.0, math.sqrt(ex * ex + ey * ey + ez * ez) / weight))
+                ex = weight * (vy * r22 - vz * r21)  # v x v_est
+                ey = weight * (vz * r20 - vx * r22)
+                ez = weight * (vx * r21 - vy * r20)
+                sin_tilt = math.sqrt(ex * ex + ey * ey + ez * ez) / weight
+                tilt = math.asin(sin_tilt if sin_tilt < 1.0 else 1.0)
             else:
                 tilt = self._tilt_err
 
         mx_ = my_ = mz_ = 0.0
         yaw_err = 0.0
-        if self._mag_fresh():
-            yaw_err = self._heading_error(self._q, self._mag)  # type: ignore[arg-type]
+        m = self._mag
+        if (g.compass_use and m is not None and self.heading_aligned
+                and t_us - self._t_mag_us <= g.mag_timeout_s * 1e6):
+            # heading error (as _heading_error), wrapped to (-pi, pi] (as sitl.frames.wrap_pi)
+            m0, m1, m2 = m
+            north = r00 * m0 + r01 * m1 + r02 * m2
+            east = r10 * m0 + r11 * m1 + r12 * m2
+            yaw_err = math.fmod(g.compass_dec - math.atan2(east, north) + math.pi, TWO_PI)
+            if yaw_err <= 0.0:
+                yaw_err += TWO_PI
+            yaw_err -= math.pi
             # heading correction about the estimated down axis (third row of R)
-            mx_ = yaw_err * 2.0 * (x * z - w * y)
-            my_ = yaw_err * 2.0 * (y * z + w * x)
-            mz_ = yaw_err * (1.0 - 2.0 * (x * x + y * y))
+            mx_ = yaw_err * 2.0 * xz_wy
+            my_ = yaw_err * 2.0 * yz__wx
+            mz_ = yaw_err * r22
 
         a = dt / (g.error_tc_s + dt)
-        self._tilt_err = tilt if math.isinf(self._tilt_err) else self._tilt_err + a * (
-            tilt - self._tilt_err)
-        self._yaw_err = abs(yaw_err) if math.isinf(self._yaw_err) else self._yaw_err + a * (
-            abs(yaw_err) - self._yaw_err)
+        tilt_err = self._tilt_err
+        self._tilt_err = tilt if math.isinf(tilt_err) else tilt_err + a * (tilt - tilt_err)
+        yaw_abs, yaw_err_lp = abs(yaw_err), self._yaw_err
+        self._yaw_err = yaw_abs if math.isinf(yaw_err_lp) else yaw_err_lp + a * (
+            yaw_abs - yaw_err_lp)
 
         bmax, kb, ki = g.bias_max, kb * dt, g.ki * dt
+        bmin = -bmax
         bx, by, bz = self._bias
-        bx = max(-bmax, min(bmax, bx - kb * ex - ki * mx_))
-        by = max(-bmax, min(bmax, by - kb * ey - ki * my_))
-        bz = max(-bmax, min(bmax, bz - kb * ez - ki * mz_))
+        bx = bx - kb * ex - ki * mx_
+        bx = bx if bx < bmax else bmax
+        bx = bx if bx > bmin else bmin
+        by = by - kb * ey - ki * my_
+        by = by if by < bmax else bmax
+        by = by if by > bmin else bmin
+        bz = bz - kb * ez - ki * mz_
+        bz = bz if bz < bmax else bmax
+        bz = bz if bz > bmin else bmin
         self._bias = (bx, by, bz)
         p, q, r = gx - bx, gy - by, gz - bz
         self._rates = (p, q, r)
         ox = p + kt * ex + kp_yaw * mx_
         oy = q + kt * ey + kp_yaw * my_
         oz = r + kt * ez + kp_yaw * mz_
-        self._q = _rotate(self._q, ox * dt, oy * dt, oz * dt)
-        an, ae, ad = _accel_ned(self._q, fx, fy, fz, g.gravity)
+
+        # q <- q * exp(omega dt / 2), renormalised
+        ax, ay, az = ox * dt, oy * dt, oz * dt
+        angle = math.sqrt(ax * ax + ay * ay + az * az)
+        if angle > 1e-12:
+            s = math.sin(0.5 * angle) / angle
+            c = math.cos(0.5 * angle)
+        else:
+            s, c = 0.5, 1.0
+        rx, ry, rz = ax * s, ay * s, az * s
+        nw = w * c - x * rx - y * ry - z * rz
+        nx = w * rx + x * c + y * rz - z * ry
+        ny = w * ry - x * rz + y * c + z * rx
+        nz = w * rz + x * ry - y * rx + z * c
+        n = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+        w, x, y, z = nw * n, nx * n, ny * n, nz * n
+        self._q = (w, x, y, z)
+
+        # acceleration [m/s^2, NED]: R(q) f + (0, 0, g) with the new q
+        xx, yy, zz = x * x, y * y, z * z
+        an = ((1.0 - 2.0 * (yy + zz)) * fx + 2.0 * (x * y - w * z) * fy
+              + 2.0 * (x * z + w * y) * fz)
+        ae = (2.0 * (x * y + w * z) * fx + (1.0 - 2.0 * (xx + zz)) * fy
+              + 2.0 * (y * z - w * x) * fz)
+        ad = (2.0 * (x * z - w * y) * fx + 2.0 * (y * z + w * x) * fy
+              + (1.0 - 2.0 * (xx + yy)) * fz + g.gravity)
         self._accel_ned = (an, ae, ad)
-        if self._vel is not None and self._gps_fresh():
-            vn, ve, vd = self._vel
+        if gps_fresh:
+            vn, ve, vd = vel  # type: ignore[misc]
             self._vel = (vn + an * dt, ve + ae * dt, vd + ad * dt)
 
     # -- output -----------------------------------------------------------------------------
@@ -373,34 +428,3 @@ class MahonyFilter:
         self._q = euler_to_quat(roll, pitch, wrap_pi(yaw + yaw_err))
         self.heading_aligned = True
 
-
-def _rotate(q: Quat, ax: float, ay: float, az: float) -> Quat:
-    """q * exp((ax, ay, az) / 2): q turned by the body-axis rotation vector (ax, ay, az)
-    [rad], renormalised."""
-    angle = math.sqrt(ax * ax + ay * ay + az * az)
-    if angle > 1e-12:
-        s = math.sin(0.5 * angle) / angle
-        c = math.cos(0.5 * angle)
-    else:
-        s, c = 0.5, 1.0
-    rx, ry, rz = ax * s, ay * s, az * s
-    w, x, y, z = q
-    nw = w * c - x * rx - y * ry - z * rz
-    nx = w * rx + x * c + y * rz - z * ry
-    ny = w * ry - x * rz + y * c + z * rx
-    nz = w * rz + x * ry - y * rx + z * c
-    n = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-    return (nw * n, nx * n, ny * n, nz * n)
-
-
-def _accel_ned(q: Quat, fx: float, fy: float, fz: float, gravity: float) -> Vec3:
-    """Acceleration [m/s^2, NED] from specific force f [FRD]: R(q) f + (0, 0, g)."""
-    w, x, y, z = q
-    return (
-        (1.0 - 2.0 * (y * y + z * z)) * fx + 2.0 * (x * y - w * z) * fy
-        + 2.0 * (x * z + w * y) * fz,
-        2.0 * (x * y + w * z) * fx + (1.0 - 2.0 * (x * x + z * z)) * fy
-        + 2.0 * (y * z - w * x) * fz,
-        2.0 * (x * z - w * y) * fx + 2.0 * (y * z + w * x) * fy
-        + (1.0 - 2.0 * (x * x + y * y)) * fz + gravity,
-    )
