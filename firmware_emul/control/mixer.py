@@ -107,7 +107,11 @@ class Mixer:
 
     def mix(self, thrust: float, tx: float, ty: float, tz: float) -> MixerOutput:
         """Commands for total thrust ``thrust`` [N] and torque demands (tx, ty, tz) [N m] about
-        the FRD body axes."""
+        the FRD body axes.
+
+        Written for speed (500 Hz): the four rotors are unrolled and every clamp is an
+        if-expression, each the exact ``min``/``max`` it replaces (``min(a, b)`` is
+        ``b if b < a else a``), in the same order."""
         if not math.isfinite(thrust + tx + ty + tz):  # a NaN or inf in any of them
             for name, v in (("thrust", thrust), ("tx", tx), ("ty", ty), ("tz", tz)):
                 if not math.isfinite(v):
@@ -118,12 +122,14 @@ class Mixer:
         ax = tau_x * self._k_torque  # tau_x / 2lb
         ay = tau_y * self._k_torque  # tau_y / 2lb
         yw = tau_z * self._k_yaw  # tau_z / 4d
-        span = self._s_max - self._s_min
+        s_min, s_max, w_max = self._s_min, self._s_max, self._w_max
+        span = s_max - s_min
         limit_roll = limit_pitch = limit_yaw = False
 
         # 1. roll/pitch parts of s1..s4 are (-ay, -ax, ay, ax); their span 2 max(|ax|, |ay|)
         #    must fit, else both are scaled by one factor (the torque keeps its direction)
-        rp_span = 2.0 * max(abs(ax), abs(ay))
+        abs_ax, abs_ay = abs(ax), abs(ay)
+        rp_span = 2.0 * (abs_ay if abs_ay > abs_ax else abs_ax)
         if rp_span > span:
             scale = span / rp_span
             limit_roll = ax != 0.0
@@ -133,22 +139,27 @@ class Mixer:
             limit_yaw = yw != 0.0
             yw = 0.0
         rp = (-ay, -ax, ay, ax)
-        ysign = (-1.0, 1.0, -1.0, 1.0)  # signs of tau_z / 4d in s1..s4
-        s_min, s_max, w_max = self._s_min, self._s_max, self._w_max
+        ys = (-yw, yw, -yw, yw)  # the yaw part tau_z / 4d with its sign in s1..s4
 
         # 2. yaw gives way first: the fractions k of the yaw part at which every s_i fits
         #    around the demanded collective form an interval; take its top (at most 1)
         k_lo, k_hi = 0.0, 1.0
-        for i in range(4):
-            yi = ysign[i] * yw
-            room_lo = s_min - coll - rp[i]  # need room_lo <= k yi <= room_hi
-            room_hi = s_max - coll - rp[i]
+        base_lo, base_hi = s_min - coll, s_max - coll
+        for yi, rpi in zip(ys, rp):
+            room_lo = base_lo - rpi  # need room_lo <= k yi <= room_hi
+            room_hi = base_hi - rpi
             if yi > 0.0:
-                k_lo, k_hi = max(k_lo, room_lo / yi), min(k_hi, room_hi / yi)
+                t_lo, t_hi = room_lo / yi, room_hi / yi
             elif yi < 0.0:
-                k_lo, k_hi = max(k_lo, room_hi / yi), min(k_hi, room_lo / yi)
-            elif not room_lo <= 0.0 <= room_hi:
-                k_lo, k_hi = 1.0, 0.0
+                t_lo, t_hi = room_hi / yi, room_lo / yi
+            else:
+                if not room_lo <= 0.0 <= room_hi:
+                    k_lo, k_hi = 1.0, 0.0
+                continue
+            if t_lo > k_lo:
+                k_lo = t_lo
+            if t_hi < k_hi:
+                k_hi = t_hi
         if k_lo <= k_hi:
             k = k_hi
         else:
@@ -156,27 +167,53 @@ class Mixer:
             #  the most yaw whose span still fits, span(rp + k yaw) <= available span
             k = 1.0
             for i in range(4):
-                yi = ysign[i] * yw
+                yi = ys[i]
                 for j in range(4):
-                    dy = yi - ysign[j] * yw
+                    dy = yi - ys[j]
                     if dy > 0.0:
                         k = min(k, (span - (rp[i] - rp[j])) / dy)
             k = max(0.0, k)
         limit_yaw = limit_yaw or (yw != 0.0 and k < 1.0)
-        parts = tuple(rp[i] + k * ysign[i] * yw for i in range(4))
+        kyw = k * yw
+        p1, p2, p3, p4 = rp[0] - kyw, rp[1] + kyw, rp[2] - kyw, rp[3] + kyw
 
         # 3. then the collective is shifted into what remains
-        lo = s_min - min(parts)
-        hi = s_max - max(parts)
+        low = p1
+        if p2 < low:
+            low = p2
+        if p3 < low:
+            low = p3
+        if p4 < low:
+            low = p4
+        high = p1
+        if p2 > high:
+            high = p2
+        if p3 > high:
+            high = p3
+        if p4 > high:
+            high = p4
+        lo = s_min - low
+        hi = s_max - high
         limit_thrust_up = coll > hi
         limit_thrust_down = coll < lo
-        coll = max(lo, min(hi, coll))
+        if not coll < hi:
+            coll = hi
+        if not coll > lo:
+            coll = lo
 
-        speeds = tuple(math.sqrt(max(s_min, min(s_max, coll + p))) for p in parts)
-        motors = tuple(w / w_max for w in speeds)
+        sqrt = math.sqrt
+        s1, s2, s3, s4 = coll + p1, coll + p2, coll + p3, coll + p4
+        s1 = s1 if s1 < s_max else s_max
+        s2 = s2 if s2 < s_max else s_max
+        s3 = s3 if s3 < s_max else s_max
+        s4 = s4 if s4 < s_max else s_max
+        w1 = sqrt(s1 if s1 > s_min else s_min)
+        w2 = sqrt(s2 if s2 > s_min else s_min)
+        w3 = sqrt(s3 if s3 > s_min else s_min)
+        w4 = sqrt(s4 if s4 > s_min else s_min)
         return MixerOutput(
-            motors, speeds, limit_roll, limit_pitch, limit_yaw, limit_thrust_up,
-            limit_thrust_down,
+            (w1 / w_max, w2 / w_max, w3 / w_max, w4 / w_max), (w1, w2, w3, w4), limit_roll,
+            limit_pitch, limit_yaw, limit_thrust_up, limit_thrust_down,
         )
 
     def forward(self, speeds: Quad4) -> Quad4:
