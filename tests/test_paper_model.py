@@ -228,3 +228,31 @@ def test_e1_paper_variant_y_gyro_term_has_eq_51_sign_opposite_to_eq_25_27():
     assert derived_27 == pytest.approx(+1.5 * PAPER.Iw * s / PAPER.Iy, rel=1e-12)
     assert math.copysign(1.0, gyro[10]) == -math.copysign(1.0, derived_27)
     assert gyro[9] == 0.0 and gyro[11] == 0.0  # wy = 0: no x term; z never has one
+
+
+def rk4_over_derivative(model, state, rotors, dt, force, torque, scale):
+    """Classic RK4 composed from model.derivative(), the operations in step()'s order."""
+    def f(s):
+        return model.derivative(s, rotors, force, torque, scale)
+
+    h = 0.5 * dt
+    k1 = f(state)
+    k2 = f(tuple(s + h * k for s, k in zip(state, k1)))
+    k3 = f(tuple(s + h * k for s, k in zip(state, k2)))
+    k4 = f(tuple(s + dt * k for s, k in zip(state, k3)))
+    c = dt / 6.0
+    return tuple(s + c * (a + 2.0 * (b + cc) + d) for s, a, b, cc, d in zip(state, k1, k2, k3, k4))
+
+
+vectors = st.tuples(st.floats(-5.0, 5.0), st.floats(-5.0, 5.0), st.floats(-5.0, 5.0))
+
+
+@SETTINGS
+@given(states, rotor_sets, vectors, vectors, st.floats(0.5, 1.2),
+       st.sets(st.sampled_from(sorted(TERMS["paper"]))))
+def test_step_is_bit_identical_to_rk4_over_the_derivative(state, rotors, force, torque, scale,
+                                                          without):
+    # step() writes the four stages out for speed; they must stay the derivative's equations.
+    model = make_model("paper", without=without)
+    expected = rk4_over_derivative(model, state, rotors, 0.001, force, torque, scale)
+    assert model.step(state, rotors, 0.001, force, torque, scale) == expected

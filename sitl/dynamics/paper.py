@@ -76,7 +76,8 @@ class PaperModel:
         p = params
         self._body_coriolis = 0.0 if "body-coriolis" in off else 2.0
         self._rotor_coriolis = 0.0 if "rotor-coriolis" in off else 2.0 * p.m_w / p.m
-        self._rotor_gyro = 0.0 if "rotor-gyro" in off else 1.0
+        # eq (51)'s switch times Iw: the leading product of gx and gy
+        self._gyro_iw = (0.0 if "rotor-gyro" in off else 1.0) * p.Iw
         self._ex, self._ey, self._ez = euler_coupling(p, off)
 
     # -- state helpers ------------------------------------------------------------------
@@ -129,8 +130,8 @@ class PaperModel:
         dwy0 = (p.l * b * (q3 - q1) + torque_b[1]) / p.Iy
         dwz0 = (p.d * thrust_scale * (q2 + q4 - q1 - q3) + torque_b[2]) / p.Iz
         cr = self._rotor_coriolis * s  # eq (44)
-        gx = self._rotor_gyro * p.Iw * s / p.Ix  # eq (51)
-        gy = self._rotor_gyro * p.Iw * s / p.Iy
+        gx = self._gyro_iw * s / p.Ix  # eq (51)
+        gy = self._gyro_iw * s / p.Iy
         g = p.g
         cb, ex, ey, ez = self._body_coriolis, self._ex, self._ey, self._ez
         sin, cos = math.sin, math.cos
@@ -171,41 +172,147 @@ class PaperModel:
         torque_b: Vec3 = ZERO3,
         thrust_scale: float = 1.0,
     ) -> State:
-        """Advance one step of dt [s] with classic RK4, inputs held over the step.
-
-        Written out for speed: this is the hot loop of the physics process.
-        """
-        f = self.right_hand_side(rotor_speeds, force_b, torque_b, thrust_scale)
+        """Advance one step of dt [s] with classic RK4, inputs held over the step."""
+        # Written out for speed (the hot loop of the physics process): the four stages of
+        # right_hand_side's f inline, the same operations in the same order as f, so the
+        # result is bit-identical to RK4 over derivative() (tests/test_paper_model.py).
+        p = self.params
+        w1, w2, w3, w4 = rotor_speeds
+        q1, q2, q3, q4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
+        s = w1 + w2 + w3 + w4  # the S of eqs (23), (33)
+        b = p.b * thrust_scale
+        m = p.m
+        ax = force_b[0] / m
+        ay = force_b[1] / m
+        az = (b * (q1 + q2 + q3 + q4) + force_b[2]) / m  # eq (45)
+        dwx0 = (p.l * b * (q4 - q2) + torque_b[0]) / p.Ix  # eq (49)
+        dwy0 = (p.l * b * (q3 - q1) + torque_b[1]) / p.Iy
+        dwz0 = (p.d * thrust_scale * (q2 + q4 - q1 - q3) + torque_b[2]) / p.Iz
+        cr = self._rotor_coriolis * s  # eq (44)
+        gx = self._gyro_iw * s / p.Ix  # eq (51)
+        gy = self._gyro_iw * s / p.Iy
+        g = p.g
+        cb, ex, ey, ez = self._body_coriolis, self._ex, self._ey, self._ez
+        sin, cos = math.sin, math.cos
         x, y, z, vx, vy, vz, phi, th, psi, wx, wy, wz = state
         h = 0.5 * dt
-        k1 = f(vx, vy, vz, phi, th, psi, wx, wy, wz)
-        k2 = f(
-            vx + h * k1[3], vy + h * k1[4], vz + h * k1[5], phi + h * k1[6], th + h * k1[7],
-            psi + h * k1[8], wx + h * k1[9], wy + h * k1[10], wz + h * k1[11],
-        )
-        k3 = f(
-            vx + h * k2[3], vy + h * k2[4], vz + h * k2[5], phi + h * k2[6], th + h * k2[7],
-            psi + h * k2[8], wx + h * k2[9], wy + h * k2[10], wz + h * k2[11],
-        )
-        k4 = f(
-            vx + dt * k3[3], vy + dt * k3[4], vz + dt * k3[5], phi + dt * k3[6],
-            th + dt * k3[7], psi + dt * k3[8], wx + dt * k3[9], wy + dt * k3[10],
-            wz + dt * k3[11],
-        )
+        # Each stage: eq (8) position kinematics (0-2), eqs (42)-(45) with the body (43) and
+        # rotor (44) Coriolis terms (3-5), eq (47) Euler rates (6-8), eqs (49)-(51) with the
+        # Euler coupling (50) and the rotor gyro (51) (9-11).
+        # k1 at the state
+        sf, cf = sin(phi), cos(phi)
+        st, ct = sin(th), cos(th)
+        sp, cp = sin(psi), cos(psi)
+        sfst, cfst = sf * st, cf * st
+        e = (wy * sf + wz * cf) / ct
+        a0 = ct * cp * vx + (sfst * cp - cf * sp) * vy + (cfst * cp + sf * sp) * vz
+        a1 = ct * sp * vx + (sfst * sp + cf * cp) * vy + (cfst * sp - sf * cp) * vz
+        a2 = -st * vx + sf * ct * vy + cf * ct * vz
+        a3 = g * st - cb * (vz * wy - vy * wz) + cr * vy + ax
+        a4 = -g * sf * ct - cb * (vx * wz - vz * wx) - cr * vx + ay
+        a5 = -g * cf * ct - cb * (vy * wx - vx * wy) + az
+        a6 = wx + e * st
+        a7 = wy * cf - wz * sf
+        a8 = e
+        a9 = dwx0 - ex * wy * wz - gx * wy
+        a10 = dwy0 - ey * wx * wz - gy * wx
+        a11 = dwz0 - ez * wx * wy
+        vx2 = vx + h * a3
+        vy2 = vy + h * a4
+        vz2 = vz + h * a5
+        phi2 = phi + h * a6
+        th2 = th + h * a7
+        psi2 = psi + h * a8
+        wx2 = wx + h * a9
+        wy2 = wy + h * a10
+        wz2 = wz + h * a11
+        # k2 at the state + dt/2 k1
+        sf, cf = sin(phi2), cos(phi2)
+        st, ct = sin(th2), cos(th2)
+        sp, cp = sin(psi2), cos(psi2)
+        sfst, cfst = sf * st, cf * st
+        e = (wy2 * sf + wz2 * cf) / ct
+        b0 = ct * cp * vx2 + (sfst * cp - cf * sp) * vy2 + (cfst * cp + sf * sp) * vz2
+        b1 = ct * sp * vx2 + (sfst * sp + cf * cp) * vy2 + (cfst * sp - sf * cp) * vz2
+        b2 = -st * vx2 + sf * ct * vy2 + cf * ct * vz2
+        b3 = g * st - cb * (vz2 * wy2 - vy2 * wz2) + cr * vy2 + ax
+        b4 = -g * sf * ct - cb * (vx2 * wz2 - vz2 * wx2) - cr * vx2 + ay
+        b5 = -g * cf * ct - cb * (vy2 * wx2 - vx2 * wy2) + az
+        b6 = wx2 + e * st
+        b7 = wy2 * cf - wz2 * sf
+        b8 = e
+        b9 = dwx0 - ex * wy2 * wz2 - gx * wy2
+        b10 = dwy0 - ey * wx2 * wz2 - gy * wx2
+        b11 = dwz0 - ez * wx2 * wy2
+        vx3 = vx + h * b3
+        vy3 = vy + h * b4
+        vz3 = vz + h * b5
+        phi3 = phi + h * b6
+        th3 = th + h * b7
+        psi3 = psi + h * b8
+        wx3 = wx + h * b9
+        wy3 = wy + h * b10
+        wz3 = wz + h * b11
+        # k3 at the state + dt/2 k2
+        sf, cf = sin(phi3), cos(phi3)
+        st, ct = sin(th3), cos(th3)
+        sp, cp = sin(psi3), cos(psi3)
+        sfst, cfst = sf * st, cf * st
+        e = (wy3 * sf + wz3 * cf) / ct
+        c0 = ct * cp * vx3 + (sfst * cp - cf * sp) * vy3 + (cfst * cp + sf * sp) * vz3
+        c1 = ct * sp * vx3 + (sfst * sp + cf * cp) * vy3 + (cfst * sp - sf * cp) * vz3
+        c2 = -st * vx3 + sf * ct * vy3 + cf * ct * vz3
+        c3 = g * st - cb * (vz3 * wy3 - vy3 * wz3) + cr * vy3 + ax
+        c4 = -g * sf * ct - cb * (vx3 * wz3 - vz3 * wx3) - cr * vx3 + ay
+        c5 = -g * cf * ct - cb * (vy3 * wx3 - vx3 * wy3) + az
+        c6 = wx3 + e * st
+        c7 = wy3 * cf - wz3 * sf
+        c8 = e
+        c9 = dwx0 - ex * wy3 * wz3 - gx * wy3
+        c10 = dwy0 - ey * wx3 * wz3 - gy * wx3
+        c11 = dwz0 - ez * wx3 * wy3
+        vx4 = vx + dt * c3
+        vy4 = vy + dt * c4
+        vz4 = vz + dt * c5
+        phi4 = phi + dt * c6
+        th4 = th + dt * c7
+        psi4 = psi + dt * c8
+        wx4 = wx + dt * c9
+        wy4 = wy + dt * c10
+        wz4 = wz + dt * c11
+        # k4 at the state + dt k3
+        sf, cf = sin(phi4), cos(phi4)
+        st, ct = sin(th4), cos(th4)
+        sp, cp = sin(psi4), cos(psi4)
+        sfst, cfst = sf * st, cf * st
+        e = (wy4 * sf + wz4 * cf) / ct
+        d0 = ct * cp * vx4 + (sfst * cp - cf * sp) * vy4 + (cfst * cp + sf * sp) * vz4
+        d1 = ct * sp * vx4 + (sfst * sp + cf * cp) * vy4 + (cfst * sp - sf * cp) * vz4
+        d2 = -st * vx4 + sf * ct * vy4 + cf * ct * vz4
+        d3 = g * st - cb * (vz4 * wy4 - vy4 * wz4) + cr * vy4 + ax
+        d4 = -g * sf * ct - cb * (vx4 * wz4 - vz4 * wx4) - cr * vx4 + ay
+        d5 = -g * cf * ct - cb * (vy4 * wx4 - vx4 * wy4) + az
+        d6 = wx4 + e * st
+        d7 = wy4 * cf - wz4 * sf
+        d8 = e
+        d9 = dwx0 - ex * wy4 * wz4 - gx * wy4
+        d10 = dwy0 - ey * wx4 * wz4 - gy * wx4
+        d11 = dwz0 - ez * wx4 * wy4
+
         c = dt / 6.0
         return (
-            x + c * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
-            y + c * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
-            z + c * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
-            vx + c * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
-            vy + c * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
-            vz + c * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5]),
-            phi + c * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6]),
-            th + c * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7]),
-            psi + c * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8]),
-            wx + c * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9]),
-            wy + c * (k1[10] + 2.0 * (k2[10] + k3[10]) + k4[10]),
-            wz + c * (k1[11] + 2.0 * (k2[11] + k3[11]) + k4[11]),
+            x + c * (a0 + 2.0 * (b0 + c0) + d0),
+            y + c * (a1 + 2.0 * (b1 + c1) + d1),
+            z + c * (a2 + 2.0 * (b2 + c2) + d2),
+            vx + c * (a3 + 2.0 * (b3 + c3) + d3),
+            vy + c * (a4 + 2.0 * (b4 + c4) + d4),
+            vz + c * (a5 + 2.0 * (b5 + c5) + d5),
+            phi + c * (a6 + 2.0 * (b6 + c6) + d6),
+            th + c * (a7 + 2.0 * (b7 + c7) + d7),
+            psi + c * (a8 + 2.0 * (b8 + c8) + d8),
+            wx + c * (a9 + 2.0 * (b9 + c9) + d9),
+            wy + c * (a10 + 2.0 * (b10 + c10) + d10),
+            wz + c * (a11 + 2.0 * (b11 + c11) + d11),
         )
 
     # -- the composer's view: pose in the earth frame ------------------------------------
