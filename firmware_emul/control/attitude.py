@@ -28,7 +28,7 @@ from typing import Protocol
 from firmware_emul.control.airframe import DEFAULT_AIRFRAME, Airframe
 from firmware_emul.control.gains import DEG, ap, check_gains
 from firmware_emul.control.pid import Pid, PidGains
-from sitl.frames import mat_vec, p_b_s, wrap_pi
+from sitl.frames import wrap_pi
 
 Vec3 = tuple[float, float, float]
 STRUCTURES = ("cascade", "paper")
@@ -135,13 +135,6 @@ class AttitudeGains:
         )
 
 
-def limit_abs(value: float, limit: float) -> float:
-    """Clamp value to [-limit, limit]; a limit <= 0 means no limit (ArduPilot's 0)."""
-    if limit <= 0.0:
-        return value
-    return max(-limit, min(limit, value))
-
-
 class AttitudeController:
     """Attitude loop; call ``update`` at the loop rate (default 500 Hz).
 
@@ -187,18 +180,30 @@ class AttitudeController:
         e_roll = target.roll - roll
         e_pitch = target.pitch - pitch
         e_yaw = wrap_pi(target.yaw - state.yaw)
-        euler_rates = (
-            g.atc_ang_rll_p * e_roll,
-            g.atc_ang_pit_p * e_pitch,
-            g.atc_ang_yaw_p * e_yaw + target.yaw_rate,
-        )
-        p, q, r = mat_vec(p_b_s(roll, pitch), euler_rates)  # eq (13): Omega = P dTheta/dt
-        rate_target = (
-            limit_abs(p, g.atc_rate_r_max),
-            limit_abs(q, g.atc_rate_p_max),
-            limit_abs(r, g.atc_rate_y_max),
-        )
-        return self.update_rates(rate_target, state.rates, dt, limit)
+        d_roll = g.atc_ang_rll_p * e_roll  # Euler-rate targets [rad/s]
+        d_pitch = g.atc_ang_pit_p * e_pitch
+        d_yaw = g.atc_ang_yaw_p * e_yaw + target.yaw_rate
+        # eq (13): Omega = P_B^S dTheta/dt, written out as sitl.frames.mat_vec(p_b_s(..))
+        # computes it, term by term (the 1.0 and 0.0 products included: bit-identical)
+        sf, cf = math.sin(roll), math.cos(roll)
+        st, ct = math.sin(pitch), math.cos(pitch)
+        p = 1.0 * d_roll + 0.0 * d_pitch + -st * d_yaw
+        q = 0.0 * d_roll + cf * d_pitch + (sf * ct) * d_yaw
+        r = 0.0 * d_roll + -sf * d_pitch + (cf * ct) * d_yaw
+        # each limited to +-ATC_RATE_*_MAX, 0 = no limit (if-expressions: 500 Hz)
+        lim = g.atc_rate_r_max
+        if not lim <= 0.0:
+            p = p if p < lim else lim
+            p = p if p > -lim else -lim
+        lim = g.atc_rate_p_max
+        if not lim <= 0.0:
+            q = q if q < lim else lim
+            q = q if q > -lim else -lim
+        lim = g.atc_rate_y_max
+        if not lim <= 0.0:
+            r = r if r < lim else lim
+            r = r if r > -lim else -lim
+        return self.update_rates((p, q, r), state.rates, dt, limit)
 
     def update_rates(
         self,
@@ -209,16 +214,19 @@ class AttitudeController:
     ) -> TorqueDemand:
         """The rate loop alone (ACRO, or the cascade's inner loop): body-rate target and
         measured rates (p, q, r) [rad/s, FRD] -> torques [N m, FRD]."""
-        if not math.isfinite(sum(rate_target) + sum(rates)):  # a NaN or inf in any
+        t0, t1, t2 = rate_target
+        m0, m1, m2 = rates
+        if not math.isfinite((t0 + t1 + t2) + (m0 + m1 + m2)):  # a NaN or inf in any
             raise ValueError(f"rates must be finite: target={rate_target!r}, "
                              f"measured={rates!r}")
         af = self.airframe
         pr, pp, py = self._rate_pids
-        alpha_x = pr.update(rate_target[0], rates[0], dt, limit[0])
-        alpha_y = pp.update(rate_target[1], rates[1], dt, limit[1])
-        alpha_z = py.update(rate_target[2], rates[2], dt, limit[2])
+        lx, ly, lz = limit
+        alpha_x = pr.update(t0, m0, dt, lx)
+        alpha_y = pp.update(t1, m1, dt, ly)
+        alpha_z = py.update(t2, m2, dt, lz)
         return TorqueDemand(af.ixx * alpha_x, af.iyy * alpha_y, af.izz * alpha_z,
-                            (rate_target[0], rate_target[1], rate_target[2]))
+                            (t0, t1, t2))
 
     def _update_paper(
         self, target: AttitudeTarget, state: AttitudeState, dt: float,

@@ -142,12 +142,21 @@ class Pid:
         self._prev_error = error
         self._prev_measurement = measurement
 
+        # the clamps are if-expressions, each the exact min/max it replaces (500 Hz)
+        integrator = self.integrator
         if g.i > 0.0:
             step = g.i * error * dt
-            if not limit or self.integrator * step < 0.0:
-                self.integrator = max(-g.imax, min(g.imax, self.integrator + step))
-        self.p_term = g.p * error
-        self.d_term = g.d * self._derivative
-        out = self.p_term + self.integrator + self.d_term + feed_forward
-        self.output = max(-g.out_max, min(g.out_max, out))
-        return self.output
+            if not limit or integrator * step < 0.0:
+                imax = g.imax
+                integrator += step
+                integrator = integrator if integrator < imax else imax
+                integrator = integrator if integrator > -imax else -imax
+                self.integrator = integrator
+        p_term = self.p_term = g.p * error
+        d_term = self.d_term = g.d * self._derivative
+        out = p_term + integrator + d_term + feed_forward
+        out_max = g.out_max
+        out = out if out < out_max else out_max
+        out = out if out > -out_max else -out_max
+        self.output = out
+        return out
