@@ -91,9 +91,8 @@ _PACK_OUT = struct.Struct(">7h")
 _RAD_TO_DEG = 180.0 / math.pi
 
 
-def _q16(value: float) -> int:
-    """Round to nearest and saturate to int16."""
-    r = round(value)
+def _saturate16(r: int) -> int:
+    """Saturate a rounded reading to int16."""
     if r > 32767:
         return 32767
     if r < -32768:
@@ -239,15 +238,21 @@ class Mpu6000:
         a = self._accel_scale
         gx, gy, gz = sample.gyro
         ax, ay, az = sample.accel
+        # Quantised (rounded to nearest) here, saturated by the packing: a reading in range
+        # packs as it is (the common case, one call), one beyond full scale makes the
+        # packing fail and is then saturated to int16.
         try:
-            raw = (_q16(ax * a), _q16(ay * a), _q16(az * a),
-                   _q16((sample.temperature_c - 36.53) * 340.0),
-                   _q16(gx * g), _q16(gy * g), _q16(gz * g))
+            raw = (round(ax * a), round(ay * a), round(az * a),
+                   round((sample.temperature_c - 36.53) * 340.0),
+                   round(gx * g), round(gy * g), round(gz * g))
         except (ValueError, OverflowError, TypeError):
             raise ValueError(f"MPU-6000: sample has a non-finite or non-numeric value: "
                              f"{sample!r}") from None
         regs = self.regs
-        _PACK_OUT.pack_into(regs, REG_ACCEL_XOUT_H, *raw)
+        try:
+            _PACK_OUT.pack_into(regs, REG_ACCEL_XOUT_H, *raw)
+        except struct.error:
+            _PACK_OUT.pack_into(regs, REG_ACCEL_XOUT_H, *[_saturate16(r) for r in raw])
         regs[REG_INT_STATUS] |= INT_DATA_RDY
         if self._fifo_on and self._fifo_ranges:
             fifo = self.fifo
