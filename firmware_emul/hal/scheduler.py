@@ -86,22 +86,30 @@ class Scheduler:
         earliest = self._earliest_due_us
         if earliest is None or earliest > t_us:
             return 0
-        due = [task for task in self._tasks if task.next_due_us <= t_us]
+        tasks = self._tasks
+        due = [task for task in tasks if task.next_due_us <= t_us]
         if len(due) > 1:
             due.sort(key=_due_order)
         for task in due:
-            late = t_us - task.next_due_us
+            due_us = task.next_due_us
+            late = t_us - due_us
             if late > task.max_late_us:
                 task.max_late_us = late
             task.fn()
             task.runs += 1
-            nxt = task.next_due_us + task.period_us
+            period = task.period_us
+            nxt = due_us + period
             if nxt <= t_us:
-                skipped = (t_us - nxt) // task.period_us + 1
+                skipped = (t_us - nxt) // period + 1
                 task.overruns += skipped
-                nxt += skipped * task.period_us
+                nxt += skipped * period
             task.next_due_us = nxt
-        self._earliest_due_us = min(task.next_due_us for task in self._tasks)
+        # the earliest due time, as a plain loop (this runs at every tick)
+        earliest = tasks[0].next_due_us
+        for task in tasks:
+            if task.next_due_us < earliest:
+                earliest = task.next_due_us
+        self._earliest_due_us = earliest
         return len(due)
 
     def stats(self) -> list[TaskStats]:
