@@ -128,21 +128,28 @@ class AltitudeFilter:
         attitude estimate. Before the first baro sample this only notes the time."""
         if not math.isfinite(accel_up):
             raise ValueError(f"vertical acceleration must be finite, got {accel_up!r}")
+        # the max/min of the original are if-expressions here (each the exact max/min it
+        # replaces), the state read into locals once: this runs at every IMU sample
         prev = self._t_accel_us
         self._t_accel_us = t_us
-        self._t_us = max(self._t_us, t_us)
+        if t_us > self._t_us:
+            self._t_us = t_us
         if prev is None or self.reference_pa is None:
             return
         dt = (t_us - prev) * 1e-6
         if dt <= 0.0:
             raise ValueError(f"acceleration sample time must increase: {t_us} after {prev}")
-        tc = self.gains.inav_tc_z
+        g = self.gains
+        tc = g.inav_tc_z
         k1, k2, k3 = 3.0 / tc, 3.0 / (tc * tc), 1.0 / (tc * tc * tc)
-        e = self._h_baro - self._h
-        self._h += (self._v + k1 * e) * dt
-        self._v += (accel_up - self._bias + k2 * e) * dt
-        bmax = self.gains.accel_bias_max
-        self._bias = max(-bmax, min(bmax, self._bias - k3 * e * dt))
+        h, v, bias = self._h, self._v, self._bias
+        e = self._h_baro - h
+        self._h = h + (v + k1 * e) * dt
+        self._v = v + (accel_up - bias + k2 * e) * dt
+        bmax = g.accel_bias_max
+        bias = bias - k3 * e * dt
+        bias = bias if bias < bmax else bmax
+        self._bias = bias if bias > -bmax else -bmax
 
     def estimate(self) -> AltitudeEstimate:
         """The current estimate."""

@@ -97,16 +97,6 @@ class _Axis:
         self.p, self.v = p, v
         self.ppp, self.ppv, self.pvv = var_p, 0.0, var_v
 
-    def predict(self, a: float, dt: float, q: float) -> None:
-        dt2 = dt * dt
-        self.p += self.v * dt + 0.5 * a * dt2
-        self.v += a * dt
-        ppp, ppv, pvv = self.ppp, self.ppv, self.pvv
-        # P <- F P F' + Q, continuous white acceleration of spectral density q
-        self.ppp = ppp + 2.0 * dt * ppv + dt2 * pvv + q * dt2 * dt / 3.0
-        self.ppv = ppv + dt * pvv + q * dt2 / 2.0
-        self.pvv = pvv + q * dt
-
     def correct_position(self, z: float, r: float) -> None:
         s = self.ppp + r
         kp, kv = self.ppp / s, self.ppv / s
@@ -191,15 +181,31 @@ class PositionFilter:
                              f"{accel_east!r}")
         prev = self._t_accel_us
         self._t_accel_us = t_us
-        self._t_us = max(self._t_us, t_us)
-        if prev is None or self._north is None or self._east is None:
+        if t_us > self._t_us:  # max(self._t_us, t_us)
+            self._t_us = t_us
+        n, e = self._north, self._east
+        if prev is None or n is None or e is None:
             return
         dt = (t_us - prev) * 1e-6
         if dt <= 0.0:
             raise ValueError(f"acceleration sample time must increase: {t_us} after {prev}")
         q = self.gains.accel_noise ** 2
-        self._north.predict(accel_north, dt, q)
-        self._east.predict(accel_east, dt, q)
+        # The prediction x <- F x + B a, P <- F P F' + Q of both axes, written out (this runs
+        # at every IMU sample); the terms of Q and F that do not depend on the axis are
+        # formed once, in the same operations as per axis.
+        dt2 = dt * dt
+        two_dt = 2.0 * dt
+        q_pp = q * dt2 * dt / 3.0  # Q for continuous white acceleration of density q
+        q_pv = q * dt2 / 2.0
+        q_vv = q * dt
+        for axis, a in ((n, accel_north), (e, accel_east)):
+            v = axis.v
+            axis.p += v * dt + 0.5 * a * dt2
+            axis.v = v + a * dt
+            ppv, pvv = axis.ppv, axis.pvv
+            axis.ppp = axis.ppp + two_dt * ppv + dt2 * pvv + q_pp
+            axis.ppv = ppv + dt * pvv + q_pv
+            axis.pvv = pvv + q_vv
 
     def estimate(self) -> PositionEstimate:
         """The current estimate (zeros and invalid before the first usable fix)."""
