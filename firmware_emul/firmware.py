@@ -319,12 +319,17 @@ class Firmware:
             f = m.field_gauss
             self.ahrs.update_mag(MagSample(m.t_us, (f[0] + ox, f[1] + oy, f[2] + oz)))
         ahrs, altitude, position = self.ahrs, self.altitude, self.position
+        # bound methods hoisted: this loop runs at every IMU sample (no origin can be set
+        # inside it: that happens at a GPS fix, below)
+        update_imu, update_alt = ahrs.update_imu, altitude.update_accel
+        update_pos = position.update_accel if self.origin is not None else None
         for sample in s.imu.read():
-            ahrs.update_imu(sample)
+            update_imu(sample)
             an, ae, ad = ahrs.accel_ned
-            altitude.update_accel(sample.t_us, -ad)
-            if self.origin is not None:
-                position.update_accel(sample.t_us, an, ae)
+            t_us = sample.t_us
+            update_alt(t_us, -ad)
+            if update_pos is not None:
+                update_pos(t_us, an, ae)
         for sample in s.baro.read():
             self.altitude.update_baro(sample)
         for fix in s.gps.read():

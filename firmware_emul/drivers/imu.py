@@ -158,20 +158,18 @@ class Mpu6000Backend(SensorBackend[ImuSample]):
         period = self.sample_period_us
         g = self._gyro_rad_per_lsb
         a = self._accel_mps2_per_lsb
-        unpack = self._frame.unpack_from
+        frames = self._frame.iter_unpack(data)  # whole frames: n_bytes % frame_bytes == 0
         out = []
         t = now - (n_frames - 1) * period
         if frame_bytes == 14:
-            for off in range(0, n_bytes, 14):
-                ax, ay, az, temp, gx, gy, gz = unpack(data, off)
+            for ax, ay, az, temp, gx, gy, gz in frames:
                 out.append(ImuSample(t, (gx * g, gy * g, gz * g), (ax * a, ay * a, az * a),
                                      temp / 340.0 + 36.53))
                 t += period
         else:  # no temperature in the FIFO: every sample gets the latest TEMP_OUT
             th, tl = dev.read_registers(_REG_TEMP_OUT_H, 2)
             temp_c = _s16((th << 8) | tl) / 340.0 + 36.53
-            for off in range(0, n_bytes, 12):
-                ax, ay, az, gx, gy, gz = unpack(data, off)
+            for ax, ay, az, gx, gy, gz in frames:
                 out.append(ImuSample(t, (gx * g, gy * g, gz * g), (ax * a, ay * a, az * a),
                                      temp_c))
                 t += period

@@ -71,5 +71,9 @@ class SpiDevice(Device):
         self.cs = cs
 
     def transfer(self, send: bytes, recv_len: int) -> bytes:
-        check_transfer_args(send, recv_len)
-        return self.bus.transfer(self.cs, bytes(send), recv_len)
+        if type(send) is not bytes or type(recv_len) is not int or recv_len < 0:
+            # anything but the drivers' usual bytes and int: checked, and copied to bytes
+            # (the usual case skips both: they would accept it and return it unchanged)
+            check_transfer_args(send, recv_len)
+            send = bytes(send)
+        return self.bus.transfer(self.cs, send, recv_len)
