@@ -69,7 +69,9 @@ def isa(alt_msl_m: float, temperature_offset_k: float = 0.0) -> Atmosphere:
     T_std = T0 + L h,  p = p0 (T_std / T0)^(-g0 / (L R)),  T = T_std + dT,  rho = p / (R T).
     Raises ValueError outside [-2000, 11000] m or for |dT| > 100 K or non-finite input.
     """
-    _check(alt_msl_m, temperature_offset_k)
+    if not (MIN_ALT_M <= alt_msl_m <= MAX_ALT_M  # false for NaN: _check names the problem
+            and -MAX_TEMPERATURE_OFFSET_K <= temperature_offset_k <= MAX_TEMPERATURE_OFFSET_K):
+        _check(alt_msl_m, temperature_offset_k)
     t_std = T0_K + LAPSE_K_PER_M * alt_msl_m
     pressure = P0_PA * (t_std / T0_K) ** _PRESSURE_EXPONENT
     temperature = t_std + temperature_offset_k
@@ -83,6 +85,9 @@ def density_ratio(alt_msl_m: float, temperature_offset_k: float = 0.0) -> float:
     speed, and so does body drag; 1.0 at sea level on a standard day. Same validity and
     errors as ``isa``.
     """
-    _check(alt_msl_m, temperature_offset_k)
+    # Called every physics step: the range test inline, _check only to raise.
+    if not (MIN_ALT_M <= alt_msl_m <= MAX_ALT_M  # false for NaN: _check names the problem
+            and -MAX_TEMPERATURE_OFFSET_K <= temperature_offset_k <= MAX_TEMPERATURE_OFFSET_K):
+        _check(alt_msl_m, temperature_offset_k)
     t_std = T0_K + LAPSE_K_PER_M * alt_msl_m
     return (t_std / T0_K) ** _PRESSURE_EXPONENT * T0_K / (t_std + temperature_offset_k)

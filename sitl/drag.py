@@ -60,9 +60,9 @@ class BodyDrag:
         density ``density_kgm3`` [kg/m^3]: F_i = -1/2 rho CdA_i |v| v_i."""
         vx, vy, vz = v_air_b
         speed2 = vx * vx + vy * vy + vz * vz
-        if not math.isfinite(speed2):
+        if not speed2 < math.inf:  # a sum of squares >= 0: false for inf and NaN
             raise ValueError(f"drag air velocity {v_air_b!r} m/s is not finite")
-        if not (density_kgm3 >= 0.0 and density_kgm3 < math.inf):
+        if not 0.0 <= density_kgm3 < math.inf:
             raise ValueError(f"air density {density_kgm3!r} kg/m^3 is not a finite number >= 0")
         q = -density_kgm3 * math.sqrt(speed2)
         cx, cy, cz = self._half_cda
@@ -71,7 +71,8 @@ class BodyDrag:
     def torque_body(self, omega_b: Vec3) -> Vec3:
         """Damping torque [N m, BF] for body rates ``omega_b`` [rad/s, BF]: M_i = -k_i w_i."""
         wx, wy, wz = omega_b
-        if not math.isfinite(wx + wy + wz):
+        total = wx + wy + wz
+        if total - total != 0.0:  # NaN exactly when a rate is not finite (or they overflow)
             raise ValueError(f"drag body rates {omega_b!r} rad/s are not finite")
         kx, ky, kz = self._k
         return (-kx * wx, -ky * wy, -kz * wz)

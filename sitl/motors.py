@@ -133,23 +133,32 @@ class Motors:
         """
         if dt != self._dt:
             self._set_dt(dt)
-        w_max = self.params.max_speed_radps * _check_voltage_ratio(voltage_ratio)
-        t1 = self._target(commands[0], w_max)
-        t2 = self._target(commands[1], w_max)
-        t3 = self._target(commands[2], w_max)
-        t4 = self._target(commands[3], w_max)
+        # Written for speed (every physics step): _check_voltage_ratio's test inline (it is
+        # called only to raise), and commands inside (0, 1) mapped here, the rest (<= 0,
+        # >= 1, NaN, infinities) by _target.
+        ratio = voltage_ratio
+        if not 0.0 <= ratio < math.inf:
+            _check_voltage_ratio(ratio)
+        w_max = self.params.max_speed_radps * (ratio if ratio < 1.0 else 1.0)
+        u1, u2, u3, u4 = commands[0], commands[1], commands[2], commands[3]
+        t1 = u1 * w_max if 0.0 < u1 < 1.0 else self._target(u1, w_max)
+        t2 = u2 * w_max if 0.0 < u2 < 1.0 else self._target(u2, w_max)
+        t3 = u3 * w_max if 0.0 < u3 < 1.0 else self._target(u3, w_max)
+        t4 = u4 * w_max if 0.0 < u4 < 1.0 else self._target(u4, w_max)
         if self.enabled:
             a = self._alpha
-            w1 = self._w1 + a * (t1 - self._w1)
-            w2 = self._w2 + a * (t2 - self._w2)
-            w3 = self._w3 + a * (t3 - self._w3)
-            w4 = self._w4 + a * (t4 - self._w4)
+            w1, w2, w3, w4 = self._w1, self._w2, self._w3, self._w4
+            w1 = w1 + a * (t1 - w1)
+            w2 = w2 + a * (t2 - w2)
+            w3 = w3 + a * (t3 - w3)
+            w4 = w4 + a * (t4 - w4)
             top = self.params.max_speed_radps
             # The lag is a convex combination of values in [0, top]; the clamp guards rounding.
-            self._w1 = 0.0 if w1 < 0.0 else (top if w1 > top else w1)
-            self._w2 = 0.0 if w2 < 0.0 else (top if w2 > top else w2)
-            self._w3 = 0.0 if w3 < 0.0 else (top if w3 > top else w3)
-            self._w4 = 0.0 if w4 < 0.0 else (top if w4 > top else w4)
+            w1 = 0.0 if w1 < 0.0 else (top if w1 > top else w1)
+            w2 = 0.0 if w2 < 0.0 else (top if w2 > top else w2)
+            w3 = 0.0 if w3 < 0.0 else (top if w3 > top else w3)
+            w4 = 0.0 if w4 < 0.0 else (top if w4 > top else w4)
         else:
-            self._w1, self._w2, self._w3, self._w4 = t1, t2, t3, t4
-        return (self._w1, self._w2, self._w3, self._w4)
+            w1, w2, w3, w4 = t1, t2, t3, t4
+        self._w1, self._w2, self._w3, self._w4 = w1, w2, w3, w4
+        return (w1, w2, w3, w4)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sitl.frames import Vec3, flu_to_frd, rates_paper_to_frd
+from sitl.frames import Vec3
 from sitl.samples import ImuSample
 from sitl.sensors.noise import (
     GaussianStream,
@@ -207,8 +207,9 @@ class ImuModel:
             self._heating_excess_k += (
                 self.params.self_heating_k - self._heating_excess_k
             ) * self._heating_gain
-        p, q, r = rates_paper_to_frd(wx, wy, wz)
-        ax, ay, az = flu_to_frd((fx, fy, fz))
+        # FLU -> FRD (frames.rates_paper_to_frd and flu_to_frd), inline for speed.
+        p, q, r = wx, -wy, -wz
+        ax, ay, az = fx, -fy, -fz
         std = self._gyro_std
         if std > 0.0:
             gyro = (b[0] + p + std * nxt(), b[1] + q + std * nxt(), b[2] + r + std * nxt())
