@@ -165,17 +165,29 @@ class Battery:
         if not (math.isfinite(remaining_fraction) and 0.0 <= remaining_fraction <= 1.0):
             raise ValueError(f"remaining_fraction must be in [0, 1], got {remaining_fraction!r}")
         self._initial_fraction = remaining_fraction
-        self._state = PowerState(
-            voltage_v=self.open_circuit_voltage(remaining_fraction),
-            current_a=0.0,
-            consumed_ah=0.0,
-            remaining_fraction=remaining_fraction,
-        )
+        # The pack's state as floats; the PowerState record is built when asked for (the
+        # world's per-step draw() needs none).
+        self._voltage_v = self.open_circuit_voltage(remaining_fraction)
+        self._current_a = 0.0
+        self._consumed_ah = 0.0
+        self._remaining_fraction = remaining_fraction
+        self._browned_out = False
+        self._state: PowerState | None = None
 
     @property
     def state(self) -> PowerState:
         """The pack after the last step (at rest, open-circuit, before the first)."""
-        return self._state
+        state = self._state
+        if state is None:  # built once per step at most, dropped by the next draw()
+            state = self._state = PowerState(self._voltage_v, self._current_a,
+                                             self._consumed_ah, self._remaining_fraction,
+                                             self._browned_out)
+        return state
+
+    @property
+    def voltage_v(self) -> float:
+        """Terminal voltage after the last step [V] (``state.voltage_v``)."""
+        return self._voltage_v
 
     def open_circuit_voltage(self, remaining_fraction: float) -> float:
         """Pack open-circuit voltage [V] at a state of charge [0..1] (table, interpolated;
@@ -205,7 +217,7 @@ class Battery:
         w1, w2, w3, w4 = (abs(rotor_speeds[0]), abs(rotor_speeds[1]), abs(rotor_speeds[2]),
                           abs(rotor_speeds[3]))
         cubes = w1 * w1 * w1 + w2 * w2 * w2 + w3 * w3 * w3 + w4 * w4 * w4
-        if not math.isfinite(cubes):
+        if not cubes < math.inf:  # a sum of cubes >= 0: false for inf and NaN
             raise ValueError(f"rotor_speeds must be finite, got {tuple(rotor_speeds)!r}")
         return self._power_per_w3 * cubes
 
@@ -213,27 +225,40 @@ class Battery:
         self, rotor_speeds: tuple[float, float, float, float], density_kgm3: float, dt: float
     ) -> PowerState:
         """Draw power for dt [s] at these rotor speeds [rad/s] and air density [kg/m^3]."""
-        if not (math.isfinite(dt) and dt > 0.0):
+        self.draw(rotor_speeds, density_kgm3, dt)
+        return self.state
+
+    def draw(
+        self, rotor_speeds: tuple[float, float, float, float], density_kgm3: float, dt: float
+    ) -> float:
+        """``step`` without building the PowerState record (the world's call every physics
+        step): draw power for dt [s] and return the terminal voltage [V] after it."""
+        if not 0.0 < dt < math.inf:  # false for NaN too
             raise ValueError(f"dt must be finite and > 0 s, got {dt!r}")
         power = self.electrical_power_w(rotor_speeds, density_kgm3)
         p = self.params
-        prev = self._state
         resistance = p.internal_resistance_ohm
-        emf = self.open_circuit_voltage(prev.remaining_fraction)
-        emf_av = emf - resistance * p.avionics_current_a
+        avionics = p.avionics_current_a
+        emf = self.open_circuit_voltage(self._remaining_fraction)
+        emf_av = emf - resistance * avionics
         disc = emf_av * emf_av - 4.0 * resistance * power
         browned_out = disc < 0.0 or emf_av <= 0.0
         if browned_out:
             drive_current = emf_av / (2.0 * resistance) if emf_av > 0.0 else 0.0
         else:
             drive_current = 2.0 * power / (emf_av + math.sqrt(disc))
-        current = drive_current + p.avionics_current_a
+        current = drive_current + avionics
         voltage = emf - resistance * current
         if voltage < 0.0:
             voltage = 0.0
-        consumed = prev.consumed_ah + current * dt / 3600.0
+        consumed = self._consumed_ah + current * dt / 3600.0
         remaining = self._initial_fraction - consumed / p.capacity_ah
         if remaining < 0.0:
             remaining = 0.0
-        self._state = PowerState(voltage, current, consumed, remaining, browned_out)
-        return self._state
+        self._voltage_v = voltage
+        self._current_a = current
+        self._consumed_ah = consumed
+        self._remaining_fraction = remaining
+        self._browned_out = browned_out
+        self._state = None
+        return voltage

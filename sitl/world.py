@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from sitl.atmosphere import MAX_ALT_M, MIN_ALT_M, RHO0_KGM3, density_ratio, isa
-from sitl.battery import Battery, BatteryParams
+from sitl.battery import Battery, BatteryParams, PowerState
 from sitl.disturbances import DisturbanceSchedule, Impulse
 from sitl.drag import BodyDrag, DragParams
 from sitl.dynamics import make_model
@@ -174,7 +174,9 @@ class World:
         self.air_nwu: Vec3 = ZERO3
         # b and d hold at ISA sea-level density; the atmosphere scales them with altitude.
         self.density = RHO0_KGM3 * density_ratio(c.home.alt_msl_m) if self.atmosphere else RHO0_KGM3
-        self.power = self.battery.state if self.battery else None
+        # Constants of the frozen configuration, hoisted for the per-step code.
+        self._full_voltage_v = c.battery.full_voltage_v
+        self._home_alt_msl_m = c.home.alt_msl_m
         self._specific_force_b: Vec3 = (0.0, 0.0, self.normal_force_n / c.quad.m)
         start_air = isa(self._altitude_msl(c.start_position[2]))
         self._air_temperature_c = start_air.temperature_k - 273.15
@@ -183,6 +185,7 @@ class World:
         self.gps_outages: tuple[tuple[float, float], ...] = tuple(c.gps_outages)
         self._pending: dict[str, object] = {}
         self._due_us = {"baro": 0, "power": 0, "gps": 0, "mag": 0, "truth": 0}
+        self._next_due_us = 0  # the earliest of _due_us: no slower sensor is due before it
         if c.sensors:
             noise = GaussianStream(np.random.default_rng(sensor_seed))
             self.imu = ImuModel(c.imu, noise)
@@ -198,17 +201,21 @@ class World:
         """Simulated time [us] of the fixed-dt steps taken so far."""
         return round(self.step_count * self.config.dt * 1e6)
 
+    @property
+    def power(self) -> PowerState | None:
+        """The battery pack after the last step (None without the battery addition)."""
+        return self.battery.state if self.battery is not None else None
+
     # -- stepping -------------------------------------------------------------------------
 
     def step(self, commands: tuple[float, float, float, float]) -> None:
         """Advance one dt with the firmware's normalised motor commands u1..u4 in [0, 1]."""
-        dt = self.config.dt
-        ratio = 1.0
-        if self.battery is not None:
-            ratio = self.power.voltage_v / self.config.battery.full_voltage_v
-        speeds = self.motors.step(commands, dt, ratio)
-        self._advance(speeds, dt)
-        if self.config.sensors:
+        c = self.config
+        dt = c.dt
+        battery = self.battery
+        ratio = 1.0 if battery is None else battery.voltage_v / self._full_voltage_v
+        self._advance(self.motors.step(commands, dt, ratio), dt)
+        if c.sensors:
             self._sample_sensors()
 
     def step_rotor_speeds(self, speeds: tuple[float, float, float, float], dt: float) -> None:
@@ -227,7 +234,9 @@ class World:
         t = self.time_s
         thrust_scale = 1.0
         if self.atmosphere:
-            thrust_scale = density_ratio(self._altitude_msl(state[2]))
+            alt = self._home_alt_msl_m + state[2]  # _altitude_msl, inline for speed
+            thrust_scale = density_ratio(
+                MIN_ALT_M if alt < MIN_ALT_M else (MAX_ALT_M if alt > MAX_ALT_M else alt))
             self.density = RHO0_KGM3 * thrust_scale
         force = ZERO3
         torque = ZERO3
@@ -251,7 +260,7 @@ class World:
                                                     contact.omega_b)
         self.pose = pose = self.model.pose(new)
         if self.battery is not None:
-            self.power = self.battery.step(speeds, self.density, dt)
+            self.battery.draw(speeds, self.density, dt)
         self.rotor_speeds = speeds
         if c.sensors:
             # What an accelerometer measures [m/s^2, BF]: the body's inertial acceleration
@@ -282,7 +291,8 @@ class World:
             last = self.air_nwu
             airspeed = math.sqrt((v_ef[0] - last[0]) ** 2 + (v_ef[1] - last[1]) ** 2
                                  + (v_ef[2] - last[2]) ** 2)
-            air = self.wind.step(t, max(p[2], 0.0), airspeed)
+            z = p[2]
+            air = self.wind.step(t, 0.0 if z < 0.0 else z, airspeed)  # max(z, 0.0)
         self.air_nwu = air
         if self.drag is None:
             return ZERO3, ZERO3
@@ -301,7 +311,7 @@ class World:
     def _altitude_msl(self, z: float) -> float:
         """Altitude above mean sea level [m] of a height z above home, kept inside the ISA
         table (the world never raises for a vehicle that climbs out of it)."""
-        alt = self.config.home.alt_msl_m + z
+        alt = self._home_alt_msl_m + z
         return MIN_ALT_M if alt < MIN_ALT_M else (MAX_ALT_M if alt > MAX_ALT_M else alt)
 
     # -- sensors --------------------------------------------------------------------------
@@ -309,21 +319,32 @@ class World:
     def _sample_sensors(self) -> None:
         """Sample the IMU every step, and each slower sensor when its period has come due;
         samples wait in the FIFO / pending slots until take_sensor_frame()."""
-        t_us = self.t_us
-        c = self.config
-        p, v_ef, euler, omega = self.pose
+        t_us = round(self.step_count * self.config.dt * 1e6)  # self.t_us, inline for speed
+        # Most steps have no slower sensor due: one test against the earliest due time.
+        slow = t_us >= self._next_due_us
         due = self._due_us
-        if t_us >= due["baro"]:
+        if slow and t_us >= due["baro"]:
             due["baro"] += self.baro.period_us
-            air = isa(self._altitude_msl(p[2]))
+            air = isa(self._altitude_msl(self.pose[0][2]))
             self._air_temperature_c = air.temperature_k - 273.15
             self._pending["baro"] = self.baro.sample(t_us, air.pressure_pa,
                                                      self._air_temperature_c)
-        self._imu_fifo.append(self.imu.sample(t_us, self._specific_force_b, omega,
+        self._imu_fifo.append(self.imu.sample(t_us, self._specific_force_b, self.pose[3],
                                               self._air_temperature_c))
+        if slow:
+            self._sample_slow_sensors(t_us)
+            self._next_due_us = min(due.values())
+
+    def _sample_slow_sensors(self, t_us: int) -> None:
+        """The power meter, GPS, magnetometer and truth samples due at t_us (after the IMU's
+        draws, in this order: the noise stream's order)."""
+        c = self.config
+        p, v_ef, euler, omega = self.pose
+        due = self._due_us
         if t_us >= due["power"]:
             due["power"] += self.power_meter.period_us
-            volts, amps = (self.power.voltage_v, self.power.current_a) if self.power else (
+            power = self.power
+            volts, amps = (power.voltage_v, power.current_a) if power else (
                 c.battery.full_voltage_v, 0.0)
             self._pending["power"] = self.power_meter.sample(t_us, volts, amps)
         if t_us >= due["gps"]:
@@ -363,16 +384,19 @@ class World:
     def take_sensor_frame(self) -> SensorFrame:
         """Everything measured since the previous frame: every IMU sample (oldest first) and
         the newest sample of each slower sensor that came due."""
-        imu = tuple(self._imu_fifo)
-        self._imu_fifo.clear()
+        fifo = self._imu_fifo
+        imu = tuple(fifo)
+        fifo.clear()
+        t_us = round(self.step_count * self.config.dt * 1e6)  # self.t_us, inline for speed
+        self._frame = number = self._frame + 1
         pending = self._pending
-        frame = SensorFrame(
-            self._frame + 1, self.t_us, imu,
+        if not pending:  # most frames: no slower sensor came due
+            return SensorFrame(number, t_us, imu)
+        return SensorFrame(
+            number, t_us, imu,
             pending.pop("baro", None), pending.pop("power", None),
             pending.pop("gps", None), pending.pop("mag", None), pending.pop("truth", None),
         )
-        self._frame += 1
-        return frame
 
     # -- events scheduled while running ------------------------------------------------------
 

@@ -186,3 +186,17 @@ def test_bad_initial_charge_raises() -> None:
         Battery(BatteryParams(), PAPER, remaining_fraction=1.5)
     with pytest.raises(ValueError, match="remaining_fraction"):
         Battery(BatteryParams(), PAPER).open_circuit_voltage(math.nan)
+
+
+def test_draw_is_step_without_the_record():
+    stepped, drawn = Battery(), Battery()
+    for k in range(200):
+        speeds = (20.0 + 0.01 * k, 21.0, 22.0 - 0.02 * k, 23.0)
+        state = stepped.step(speeds, RHO0, DT)
+        volts = drawn.draw(speeds, RHO0, DT)
+        assert volts == state.voltage_v == drawn.voltage_v
+        assert drawn.state == state
+    assert drawn.state is drawn.state  # one record per step, built when asked for
+    before = drawn.state
+    drawn.draw(HOVER, RHO0, DT)
+    assert drawn.state != before and drawn.state.consumed_ah > before.consumed_ah
