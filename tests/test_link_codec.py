@@ -309,4 +309,4 @@ def test_the_link_pulls_in_nothing_of_the_physics() -> None:
                          check=True).stdout
     assert out.strip() == str(["sitl", "sitl.link", "sitl.link.codec", "sitl.link.inprocess",
                                "sitl.link.serving", "sitl.link.shm", "sitl.link.udp",
-                               "sitl.samples"])
+                               "sitl.link.waiting", "sitl.samples"])

@@ -23,8 +23,9 @@ changed sequence (a torn read) is retried, and the codec's CRC checks the bytes 
 one process writes each mailbox. A message overwritten unread (only when the peer hangs) is
 counted in ``dropped["overrun"]``.
 
-Waiting is spin-then-sleep: poll the mailbox for ``spin_s`` of wall time (yielding the core
-between polls), then sleep in steps growing from 20 us to 1 ms, so an idle peer costs little.
+Waiting is spin-then-sleep (sitl/link/waiting.py): poll the mailbox for ``spin_s`` of wall time
+(yielding the core between polls) when the last wait was that short, then sleep in steps
+growing from 20 us to 1 ms, so an idle or paced peer costs little.
 There is no loss, hence no re-send; a peer that dies is found by its silence (PeerSilent on
 the physics side after ``silence_timeout_s``, ``recv_sensors`` returning None on the firmware
 side), a BYE ends the run, another protocol version is refused in the handshake with a BYE
@@ -71,6 +72,7 @@ from sitl.link.udp import (
     LOG_FIRST_PER_KIND,
     LinkStats,
 )
+from sitl.link.waiting import DEFAULT_SPIN_S, SpinPolicy
 from sitl.samples import ActuatorFrame, SensorFrame
 
 SEGMENT_MAGIC = b"HNSM"
@@ -83,7 +85,6 @@ MAILBOX_SIZE = MAILBOX_HEADER_SIZE + SLOT_CAPACITY
 SEGMENT_SIZE = SEGMENT_HEADER_SIZE + 2 * MAILBOX_SIZE
 TO_FIRMWARE_OFFSET = SEGMENT_HEADER_SIZE
 TO_PHYSICS_OFFSET = SEGMENT_HEADER_SIZE + MAILBOX_SIZE
-DEFAULT_SPIN_S = 0.0005  #: wall time a waiting end polls before it starts to sleep [s]
 FIRST_SLEEP_S = 20e-6  #: first sleep after the spin [s]; doubled up to MAX_SLEEP_S
 MAX_SLEEP_S = 0.001
 #: How long a send waits for the peer to take the previous message of the box [s, wall]. In
@@ -234,7 +235,7 @@ class _ShmEndpoint:
         self.path = Path(path)
         self.retry_interval_s = _check_seconds("retry_interval_s", retry_interval_s)
         self.silence_timeout_s = _check_seconds("silence_timeout_s", silence_timeout_s)
-        self.spin_s = _check_seconds("spin_s", spin_s, allow_zero=True)
+        self.spin = SpinPolicy(spin_s)
         self.log = log if log is not None else logging.getLogger("sitl.link")
         self.stats = LinkStats()
         self._fd: int | None = None
@@ -301,10 +302,11 @@ class _ShmEndpoint:
         or None at the deadline: poll for spin_s, then sleep in growing steps."""
         got = self._take_valid()
         if got is not None:
+            self.spin.waited(0.0)
             return got
         clock = time.monotonic
-        now = clock()
-        spin_end = now + self.spin_s
+        started = now = clock()
+        spin_end = self.spin.spin_end(now)
         if deadline is not None and deadline < spin_end:
             spin_end = deadline
         yield_core = os.sched_yield
@@ -312,6 +314,7 @@ class _ShmEndpoint:
             yield_core()
             got = self._take_valid()
             if got is not None:
+                self.spin.waited(clock() - started)
                 return got
             now = clock()
         pause = FIRST_SLEEP_S
@@ -324,6 +327,7 @@ class _ShmEndpoint:
                 time.sleep(pause)
             got = self._take_valid()
             if got is not None:
+                self.spin.waited(clock() - started)
                 return got
             if pause < MAX_SLEEP_S:
                 pause = min(2.0 * pause, MAX_SLEEP_S)

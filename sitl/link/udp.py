@@ -22,6 +22,8 @@ Wall-clock time sets only these timeouts, never a result.
 from __future__ import annotations
 
 import logging
+import os
+import select
 import socket
 import time
 from collections.abc import Callable
@@ -44,6 +46,7 @@ from sitl.link.codec import (
     VersionMismatch,
 )
 from sitl.link.serving import serve_frames
+from sitl.link.waiting import DEFAULT_SPIN_S, SpinPolicy
 from sitl.samples import ActuatorFrame, SensorFrame
 
 Address = tuple[str, int]
@@ -109,13 +112,15 @@ class _Endpoint:
     drop/log/answer-another-version rules."""
 
     def __init__(self, sock: socket.socket, role: str, retry_interval_s: float,
-                 silence_timeout_s: float, log: logging.Logger | None) -> None:
+                 silence_timeout_s: float, spin_s: float, log: logging.Logger | None) -> None:
         self.sock = sock
         self.role = role
         self.retry_interval_s = _check_interval("retry_interval_s", retry_interval_s)
         self.silence_timeout_s = _check_interval("silence_timeout_s", silence_timeout_s)
         self.log = log if log is not None else logging.getLogger("sitl.link")
         self.stats = LinkStats()
+        self.spin = SpinPolicy(spin_s)
+        sock.setblocking(False)  # waits poll, then select (_receive)
 
     @property
     def address(self) -> Address:
@@ -124,7 +129,11 @@ class _Endpoint:
         return (host, port)
 
     def _send(self, data: bytes, addr: Address) -> None:
-        self.sock.sendto(data, addr)
+        try:
+            self.sock.sendto(data, addr)
+        except BlockingIOError:  # the socket's send buffer is full: as good as lost
+            self._drop("send-buffer-full", f"{len(data)} bytes not sent", addr)
+            return
         self.stats.sent += 1
 
     def _drop(self, kind: str, reason: str, addr: Address | None) -> None:
@@ -136,22 +145,33 @@ class _Endpoint:
 
     def _receive(self, deadline: float | None) -> tuple[Address, Header, Message] | None:
         """The next valid datagram before the monotonic deadline (None: wait as long as it
-        takes), or None at the deadline. Invalid ones are dropped, counted and logged."""
+        takes), or None at the deadline. Invalid ones are dropped, counted and logged.
+
+        The socket is non-blocking: a wait polls it for the spin window (sitl/link/waiting.py),
+        then sleeps in ``select`` until a datagram arrives or the deadline passes."""
         sock = self.sock
+        recvfrom = sock.recvfrom
+        clock = time.monotonic
+        started: float | None = None
+        spin_end = 0.0
         while True:
-            if deadline is None:
-                sock.settimeout(None)
-            else:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0.0:
-                    return None
-                sock.settimeout(remaining)
             try:
-                data, addr = sock.recvfrom(_MAX_DATAGRAM)
-            except TimeoutError:
-                return None
+                data, addr = recvfrom(_MAX_DATAGRAM)
+            except BlockingIOError:
+                now = clock()
+                if started is None:
+                    started = now
+                    spin_end = self.spin.spin_end(now)
+                if deadline is not None and now >= deadline:
+                    return None
+                if now < spin_end:
+                    os.sched_yield()
+                else:
+                    select.select((sock,), (), (), None if deadline is None else deadline - now)
+                continue
             except ConnectionError:  # an ICMP error of an earlier send: nobody listens yet
                 continue
+            self.spin.waited(0.0 if started is None else clock() - started)
             addr = (addr[0], addr[1])
             try:
                 header, message = codec.decode_with_header(data)
@@ -189,6 +209,8 @@ class UdpPhysicsLink(_Endpoint):
         retry_interval_s: wall time without an answer after which a frame is re-sent [s].
         silence_timeout_s: wall time without the answer to a frame (or the HELLO_ACK) after
             which the firmware is reported silent [s].
+        spin_s: wall time a wait polls the socket before it sleeps [s] (0: sleep at once;
+            see sitl/link/waiting.py).
         log: logger for dropped datagrams (default ``sitl.link``).
         sock: an already bound UDP socket to use instead of binding ``bind``.
     """
@@ -196,10 +218,11 @@ class UdpPhysicsLink(_Endpoint):
     def __init__(self, bind: Address | None = None, *,
                  retry_interval_s: float = DEFAULT_RETRY_INTERVAL_S,
                  silence_timeout_s: float = DEFAULT_SILENCE_TIMEOUT_S,
-                 log: logging.Logger | None = None, sock: socket.socket | None = None) -> None:
+                 spin_s: float = DEFAULT_SPIN_S, log: logging.Logger | None = None,
+                 sock: socket.socket | None = None) -> None:
         if sock is None:
             sock = _bound_socket(bind if bind is not None else link_address(0), "physics")
-        super().__init__(sock, "physics", retry_interval_s, silence_timeout_s, log)
+        super().__init__(sock, "physics", retry_interval_s, silence_timeout_s, spin_s, log)
         self.peer_addr: Address | None = None
         self.peer_name = "firmware"
         self.hello: Hello | None = None
@@ -371,6 +394,8 @@ class UdpFirmwareLink(_Endpoint):
         bind: local address (default an ephemeral port on 127.0.0.1).
         retry_interval_s: interval of CONNECT re-sends while the physics does not answer [s].
         silence_timeout_s: default wait of recv_sensors and serve [s].
+        spin_s: wall time a wait polls the socket before it sleeps [s] (0: sleep at once;
+            see sitl/link/waiting.py).
         log: logger for dropped datagrams (default ``sitl.link``).
         sock: an already bound UDP socket to use instead of binding ``bind``.
     """
@@ -379,17 +404,18 @@ class UdpFirmwareLink(_Endpoint):
                  bind: Address = ("127.0.0.1", 0),
                  retry_interval_s: float = DEFAULT_RETRY_INTERVAL_S,
                  silence_timeout_s: float = DEFAULT_SILENCE_TIMEOUT_S,
-                 log: logging.Logger | None = None, sock: socket.socket | None = None) -> None:
+                 spin_s: float = DEFAULT_SPIN_S, log: logging.Logger | None = None,
+                 sock: socket.socket | None = None) -> None:
         if sock is None:
             sock = _bound_socket(bind, "firmware")
-        super().__init__(sock, "firmware", retry_interval_s, silence_timeout_s, log)
+        super().__init__(sock, "firmware", retry_interval_s, silence_timeout_s, spin_s, log)
         self.physics = physics if physics is not None else link_address(0)
         self.name = name
         self.hello: Hello | None = None
         self._ack: bytes | None = None
         self._delivered = 0  # the newest frame handed to the firmware
         self._answered = 0  # the newest frame answered
-        self._answer: bytes | None = None  # that answer, encoded with the RESEND flag
+        self._answer: ActuatorFrame | None = None  # that answer (re-sent with the RESEND flag)
         self._version_refused: str | None = None
 
     def _refused_version(self, addr: Address, version: int, reason: str) -> None:
@@ -467,7 +493,7 @@ class UdpFirmwareLink(_Endpoint):
                     return message
                 self.stats.late += 1
                 if number == self._answered and self._answer is not None:
-                    self._send(self._answer, physics)
+                    self._send(codec.encode_actuators(self._answer, FLAG_RESEND), physics)
                     self.stats.resends += 1
             elif isinstance(message, Hello):
                 self.stats.late += 1
@@ -488,7 +514,7 @@ class UdpFirmwareLink(_Endpoint):
                              f"{self._answered})")
         self._send(codec.encode_actuators(answer), self.physics)
         self._answered = answer.frame
-        self._answer = codec.encode_actuators(answer, FLAG_RESEND)
+        self._answer = answer
 
     def serve(self, firmware: Callable[[SensorFrame], ActuatorFrame],
               timeout_s: float | None = None) -> str:
