@@ -22,6 +22,7 @@ import struct
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from sitl.samples import (
     ActuatorFrame,
@@ -202,9 +203,9 @@ class Bye:
 Message = Connect | Hello | HelloAck | SensorFrame | ActuatorFrame | Bye
 
 
-@dataclass(frozen=True, slots=True)
-class Header:
-    """The decoded fixed header of a datagram."""
+class Header(NamedTuple):
+    """The decoded fixed header of a datagram (a named tuple: decoded 500 times a second on
+    each side, and a tuple is built several times faster than a frozen dataclass)."""
 
     version: int
     msg_type: int
@@ -348,8 +349,7 @@ def decode_header(data: bytes) -> Header:
         raise BadMagic(f"bad magic {magic!r}")
     if n != HEADER_SIZE + length:
         raise SizeMismatch(f"size {n} != {HEADER_SIZE + length} (header says payload {length})")
-    mv = memoryview(data)
-    if zlib.crc32(mv[HEADER_SIZE:], zlib.crc32(mv[:_HEADER_CRC_SPAN])) != crc:
+    if zlib.crc32(data[HEADER_SIZE:], zlib.crc32(data[:_HEADER_CRC_SPAN])) != crc:
         raise CrcMismatch("crc mismatch")
     if flags & ~_KNOWN_FLAGS:
         raise DecodeError(f"reserved flag bits set: 0x{flags:04x}")
@@ -392,8 +392,9 @@ def _decode_sensors(data: bytes, frame: int) -> SensorFrame:
     for bit, size in _SLOW_SIZES:
         if presence & bit:
             expected += size
-    _check_size(f"SENSORS with {n_imu} IMU samples, presence 0x{presence:02x}",
-                n - HEADER_SIZE, expected - HEADER_SIZE)
+    if n != expected:  # the check of _check_size, without formatting its text every frame
+        _check_size(f"SENSORS with {n_imu} IMU samples, presence 0x{presence:02x}",
+                    n - HEADER_SIZE, expected - HEADER_SIZE)
     unpack_imu = _IMU.unpack_from
     samples = []
     for _ in range(n_imu):
