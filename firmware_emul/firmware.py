@@ -89,6 +89,9 @@ TOUCHDOWN_SPOOL_S = 0.5
 
 #: A pilot input (RC override / MANUAL_CONTROL) older than this is dropped [us].
 PILOT_INPUT_TIMEOUT_US = 1_000_000
+#: What the mode logic reads without a pilot outside STABILIZE: centred sticks, mid throttle
+#: (immutable, so one record serves every tick).
+NO_PILOT = PilotInput(throttle=0.5)
 
 EKF_FLAGS_ATTITUDE = 1 | 2 | 4  # attitude, horizontal and vertical velocity
 EKF_FLAGS_POSITION = 8 | 16 | 32 | 128 | 256  # pos horiz rel/abs, vert abs, const pos, pred
@@ -337,7 +340,8 @@ class Firmware:
         for power in s.battery.read():
             self._battery_sample(power)
         att = self.ahrs.estimate()
-        nav = self.nav_state(att)
+        alt_est = self.altitude.estimate()  # read once: nothing below feeds the filter
+        nav = self.nav_state(att, alt_est)
         if not self.arming.armed:
             self.motors = (0.0, 0.0, 0.0, 0.0)
             self.attitude_ctl.reset()
@@ -360,7 +364,6 @@ class Firmware:
             self.nav.warnings.clear()
         dt = self.fast_period_us * 1e-6
         accel_up = -att.accel_ned[2]
-        alt_est = self.altitude.estimate()
         if sp.thrust is not None:
             thrust = sp.thrust
         elif sp.altitude is not None:
@@ -543,11 +546,13 @@ class Firmware:
     def position_valid(self) -> bool:
         return self.origin is not None and self.position.estimate().valid
 
-    def nav_state(self, att=None) -> NavState:
-        """The estimates in the form the mode logic reads."""
+    def nav_state(self, att=None, alt=None) -> NavState:
+        """The estimates in the form the mode logic reads (``att`` and ``alt``: the attitude
+        and altitude estimates when the caller has them already)."""
         att = att or self.ahrs.estimate()
         pos = self.position.estimate()
-        alt = self.altitude.estimate()
+        if alt is None:
+            alt = self.altitude.estimate()
         valid = self.origin is not None and pos.valid
         return NavState(self.now_us, att.roll, att.pitch, att.yaw,
                         pos.north if valid else 0.0, pos.east if valid else 0.0,
@@ -560,8 +565,9 @@ class Firmware:
         if self.now_us - self._pilot_us > PILOT_INPUT_TIMEOUT_US:
             # No pilot: centred sticks; mid throttle (hold altitude) in the climb-rate modes,
             # the last throttle in STABILIZE (the pilot-loss failsafe lands it).
-            throttle = self.pilot.throttle if self.modes.mode == Mode.STABILIZE else 0.5
-            return PilotInput(throttle=throttle)
+            if self.modes.mode == Mode.STABILIZE:
+                return PilotInput(throttle=self.pilot.throttle)
+            return NO_PILOT
         return self.pilot
 
     def _throttle_zero(self, nav: NavState) -> bool:
