@@ -287,26 +287,31 @@ class World:
         the pose the step starts from."""
         p, v_ef, euler, omega = self.pose
         air = ZERO3
-        if self.wind is not None:
-            last = self.air_nwu
-            airspeed = math.sqrt((v_ef[0] - last[0]) ** 2 + (v_ef[1] - last[1]) ** 2
-                                 + (v_ef[2] - last[2]) ** 2)
+        wind = self.wind
+        if wind is not None:
+            airspeed = 0.0
+            if wind.turbulence is not None:  # the only reader of the airspeed: else skipped
+                last = self.air_nwu
+                airspeed = math.sqrt((v_ef[0] - last[0]) ** 2 + (v_ef[1] - last[1]) ** 2
+                                     + (v_ef[2] - last[2]) ** 2)
             z = p[2]
-            air = self.wind.step(t, 0.0 if z < 0.0 else z, airspeed)  # max(z, 0.0)
+            air = wind.step(t, 0.0 if z < 0.0 else z, airspeed)  # max(z, 0.0), inline
         self.air_nwu = air
-        if self.drag is None:
+        drag = self.drag
+        if drag is None:
             return ZERO3, ZERO3
         phi, th, psi = euler
         sf, cf = math.sin(phi), math.cos(phi)
         st, ct = math.sin(th), math.cos(th)
         sp, cp = math.sin(psi), math.cos(psi)
+        sfst, cfst = sf * st, cf * st
         rx, ry, rz = v_ef[0] - air[0], v_ef[1] - air[1], v_ef[2] - air[2]
         v_air_b = (  # R_B^S (eq 5) times the air-relative velocity in EF
             ct * cp * rx + ct * sp * ry - st * rz,
-            (sf * st * cp - cf * sp) * rx + (sf * st * sp + cf * cp) * ry + sf * ct * rz,
-            (cf * st * cp + sf * sp) * rx + (cf * st * sp - sf * cp) * ry + cf * ct * rz,
+            (sfst * cp - cf * sp) * rx + (sfst * sp + cf * cp) * ry + sf * ct * rz,
+            (cfst * cp + sf * sp) * rx + (cfst * sp - sf * cp) * ry + cf * ct * rz,
         )
-        return self.drag.force_body(v_air_b, self.density), self.drag.torque_body(omega)
+        return drag.force_body(v_air_b, self.density), drag.torque_body(omega)
 
     def _altitude_msl(self, z: float) -> float:
         """Altitude above mean sea level [m] of a height z above home, kept inside the ISA

@@ -126,11 +126,11 @@ class MagModel:
         hard_iron = self.params.hard_iron_gauss
         std = self._noise_std
         nxt = self._noise.next
-        field = tuple(
-            body_frd[axis]
-            + hard_iron[axis]
-            + self._bias[axis].advance(dt_s)
-            + (std * nxt() if std > 0.0 else 0.0)
-            for axis in range(3)
+        bx, by, bz = self._bias
+        # Axis by axis, the bias's drift draw before the axis's noise draw (the stream order).
+        field = (
+            body_frd[0] + hard_iron[0] + bx.advance(dt_s) + (std * nxt() if std > 0.0 else 0.0),
+            body_frd[1] + hard_iron[1] + by.advance(dt_s) + (std * nxt() if std > 0.0 else 0.0),
+            body_frd[2] + hard_iron[2] + bz.advance(dt_s) + (std * nxt() if std > 0.0 else 0.0),
         )
-        return MagSample(t_us, field)  # type: ignore[arg-type]
+        return MagSample(t_us, field)
