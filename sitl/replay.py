@@ -94,6 +94,7 @@ def replay(world, rows: list[ScheduleRow], dt: float) -> Iterator[tuple[float, .
     a bare model wrapped by PureModelRunner). Between two rows the interval is covered by
     steps of dt and one shorter last step where the interval is not a multiple of dt.
     """
+    step = world.step_rotor_speeds  # looked up once: the inner loop is the replay's hot loop
     for i, row in enumerate(rows):
         yield (row.t, *world.outputs())
         if i + 1 == len(rows):
@@ -101,10 +102,11 @@ def replay(world, rows: list[ScheduleRow], dt: float) -> Iterator[tuple[float, .
         interval = rows[i + 1].t - row.t
         n_full = int(interval / dt + 1e-9)
         rest = interval - n_full * dt
+        speeds = row.speeds
         for _ in range(n_full):
-            world.step_rotor_speeds(row.speeds, dt)
+            step(speeds, dt)
         if rest > 1e-12 * max(1.0, interval):
-            world.step_rotor_speeds(row.speeds, rest)
+            step(speeds, rest)
 
 
 class PureModelRunner:
