@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from firmware_emul.control.gains import ap, check_gains
 from sitl.samples import BaroSample
@@ -53,8 +54,8 @@ class AltitudeFilterGains:
                              f"{self.inav_tc_z!r}, {self.ground_temp_k!r}")
 
 
-@dataclass(frozen=True, slots=True)
-class AltitudeEstimate:
+# A named tuple: built every tick, where a frozen dataclass costs about 1-2 us more.
+class AltitudeEstimate(NamedTuple):
     """Altitude above the reference (up) [m], climb rate (up) [m/s], the accelerometer-bias
     estimate (up) [m/s^2], the latest raw baro altitude [m], and whether the estimate is
     valid (a recent baro sample)."""

@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from firmware_emul.control.gains import ap, check_gains
 from sitl.frames import euler_to_quat, quat_to_euler, wrap_pi
@@ -108,8 +109,8 @@ class AttitudeFilterGains:
         check_gains(self, signed=("compass_dec",))
 
 
-@dataclass(frozen=True, slots=True)
-class AttitudeEstimate:
+# A named tuple: built every tick, where a frozen dataclass costs about 1-2 us more.
+class AttitudeEstimate(NamedTuple):
     """The attitude estimate at ``t_us`` [us].
 
     Attributes:

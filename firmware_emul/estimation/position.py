@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from firmware_emul.control.gains import check_gains
 from sitl.samples import GpsSample
@@ -56,8 +57,8 @@ class PositionFilterGains:
         check_gains(self)
 
 
-@dataclass(frozen=True, slots=True)
-class PositionEstimate:
+# A named tuple: built every tick, where a frozen dataclass costs about 1-2 us more.
+class PositionEstimate(NamedTuple):
     """Horizontal position (north, east) [m] relative to the origin, velocity (north, east)
     [m/s], their standard deviations [m, m/s], and whether the estimate is usable."""
 
