@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from firmware_emul.control.airframe import DEFAULT_AIRFRAME, Airframe
 from firmware_emul.control.gains import CM, ap, check_gains
@@ -47,8 +48,8 @@ class AltitudeGains:
             raise ValueError(f"min_tilt_cos must be in (0, 1], got {self.min_tilt_cos!r}")
 
 
-@dataclass(frozen=True, slots=True)
-class ThrustDemand:
+# A named tuple: built every tick, where a frozen dataclass costs about 1-2 us more.
+class ThrustDemand(NamedTuple):
     """The altitude loop's output: collective thrust [N] and its intermediate targets, climb
     rate [m/s, up] and vertical acceleration [m/s^2, up]."""
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 from firmware_emul.control.airframe import DEFAULT_AIRFRAME, Airframe
 from firmware_emul.control.gains import DEG, ap, check_gains
@@ -43,8 +43,8 @@ class AttitudeState(Protocol):
     rates: Vec3
 
 
-@dataclass(frozen=True, slots=True)
-class AttitudeTarget:
+# A named tuple: built every tick, where a frozen dataclass costs about 1-2 us more.
+class AttitudeTarget(NamedTuple):
     """Attitude setpoint: roll, pitch, yaw [rad] (MAVLink's, FRD relative to NED) and a yaw
     rate feed-forward [rad/s] (a pilot's yaw stick; the caller also advances ``yaw``)."""
 
@@ -54,8 +54,8 @@ class AttitudeTarget:
     yaw_rate: float = 0.0
 
 
-@dataclass(frozen=True, slots=True)
-class TorqueDemand:
+# A named tuple: built every tick, where a frozen dataclass costs about 1-2 us more.
+class TorqueDemand(NamedTuple):
     """The attitude loop's output: torques about the FRD body axes [N m] and the body-rate
     target it pursued (p, q, r) [rad/s] (the angle loop's output; in the paper structure,
     the rates the angle PIDs would reach: zero)."""

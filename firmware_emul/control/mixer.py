@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from firmware_emul.control.airframe import DEFAULT_AIRFRAME, Airframe
 from firmware_emul.control.gains import ap, check_gains
@@ -57,8 +58,8 @@ class MixerGains:
             )
 
 
-@dataclass(frozen=True, slots=True)
-class MixerOutput:
+# A named tuple: built every tick, where a frozen dataclass costs about 1-2 us more.
+class MixerOutput(NamedTuple):
     """The mixer's result.
 
     Attributes:

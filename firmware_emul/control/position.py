@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from firmware_emul.control.gains import CDEG, CM, ap, check_gains
 from firmware_emul.control.pid import Pid, PidGains
@@ -44,8 +45,9 @@ class PositionGains:
             raise ValueError(f"ANGLE_MAX must be in (0, 90) deg, got {self.angle_max!r} rad")
 
 
-@dataclass(frozen=True, slots=True)
-class LeanTarget:
+# A named tuple: built every position-loop tick (50 Hz), where a frozen dataclass costs
+# about 1-2 us more.
+class LeanTarget(NamedTuple):
     """The position loop's output: roll and pitch targets [rad] (FRD relative to NED), the
     velocity target (north, east) [m/s] and acceleration target (north, east) [m/s^2], and
     whether the acceleration was limited by ANGLE_MAX."""
