@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 from firmware_emul.control.position import PositionController
 from firmware_emul.estimation.position import local_tangent_plane
@@ -43,8 +44,8 @@ LOCAL_SCALE = 1e4  # MISSION_ITEM_INT: local x, y are metres * 1e4
 ATTITUDE_TARGET_TIMEOUT_US = 3_000_000
 
 
-@dataclass(frozen=True, slots=True)
-class Setpoint:
+# A named tuple: built every tick, where a frozen dataclass costs about 1-2 us more.
+class Setpoint(NamedTuple):
     """One tick's demand: attitude [rad, NED] with a yaw-rate feed-forward [rad/s], and one
     vertical demand: ``thrust`` [N] (direct), else ``altitude`` [m] (with ``climb`` [m/s up]
     as its feed-forward: the rate at which the altitude target moves), else ``climb``
@@ -59,8 +60,8 @@ class Setpoint:
     altitude: float | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class NavState:
+# A named tuple: built every tick, where a frozen dataclass costs about 1-2 us more.
+class NavState(NamedTuple):
     """The estimates the mode logic reads (NED, SI)."""
 
     t_us: int
@@ -77,8 +78,8 @@ class NavState:
     landed: bool
 
 
-@dataclass(frozen=True, slots=True)
-class PilotInput:
+# A named tuple, like the records above (built every tick in STABILIZE without a pilot).
+class PilotInput(NamedTuple):
     """Sticks, normalised: roll, pitch (forward = nose down), yaw in [-1, 1], throttle [0, 1]."""
 
     roll: float = 0.0
@@ -250,7 +251,7 @@ class Navigator:
                 self.target_yaw = yaw
                 return Setpoint(roll, pitch, yaw, climb=climb, altitude=altitude)
             if mode == Mode.GUIDED_NOGPS:
-                return replace(self._hold(nav), roll=0.0, pitch=0.0)
+                return self._hold(nav)._replace(roll=0.0, pitch=0.0)
             return self._hold(nav)
         if mode == Mode.BRAKE:
             # Stop where the mode was entered and hold there (position and altitude).
