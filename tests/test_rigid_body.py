@@ -259,3 +259,28 @@ def test_paper_euler_kinematics_blow_up_at_vertical_while_the_quaternion_stays_b
     assert psi_rates[1] / psi_rates[0] == pytest.approx(100.0, rel=1e-3)
     assert psi_rates[2] / psi_rates[1] == pytest.approx(100.0, rel=1e-3)
     assert psi_rates[2] > 1e5
+
+
+vectors = st.tuples(st.floats(-5.0, 5.0), st.floats(-5.0, 5.0), st.floats(-5.0, 5.0))
+
+
+@SETTINGS
+@given(states(), rotor_sets, vectors, vectors, st.floats(0.5, 1.2))
+def test_step_is_bit_identical_to_rk4_over_the_derivative(state, rotors, force, torque, scale):
+    # step() writes the stages out for speed; it must stay RK4 over derivative(), renormalised.
+    model = make_model("rigid-body")
+    dt = 0.001
+
+    def f(s):
+        return model.derivative(s, rotors, force, torque, scale)
+
+    h = 0.5 * dt
+    k1 = f(state)
+    k2 = f(tuple(s + h * k for s, k in zip(state, k1)))
+    k3 = f(tuple(s + h * k for s, k in zip(state, k2)))
+    k4 = f(tuple(s + dt * k for s, k in zip(state, k3)))
+    c = dt / 6.0
+    out = [s + c * (a + 2.0 * b + 2.0 * e + d) for s, a, b, e, d in zip(state, k1, k2, k3, k4)]
+    n = 1.0 / math.sqrt(out[6] ** 2 + out[7] ** 2 + out[8] ** 2 + out[9] ** 2)
+    expected = (*out[:6], out[6] * n, out[7] * n, out[8] * n, out[9] * n, *out[10:])
+    assert model.step(state, rotors, dt, force, torque, scale) == expected

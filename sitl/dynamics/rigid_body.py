@@ -136,21 +136,42 @@ class RigidBodyModel:
         thrust_scale: float = 1.0,
     ) -> State:
         """Advance one step of dt [s] with classic RK4; the quaternion is renormalised."""
+        # Written out for speed: the stages' arguments and the combination term by term, the
+        # same operations in the same order as RK4 over derivative().
         f = self.right_hand_side(rotor_speeds, force_b, torque_b, thrust_scale)
-        s0 = state[3:]
+        x, y, z, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = state
         h = 0.5 * dt
-        k1 = f(*s0)
-        k2 = f(*[s + h * k for s, k in zip(s0, k1[3:])])
-        k3 = f(*[s + h * k for s, k in zip(s0, k2[3:])])
-        k4 = f(*[s + dt * k for s, k in zip(s0, k3[3:])])
+        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12 = f(
+            vx, vy, vz, qw, qx, qy, qz, wx, wy, wz)
+        b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12 = f(
+            vx + h * a3, vy + h * a4, vz + h * a5, qw + h * a6, qx + h * a7, qy + h * a8,
+            qz + h * a9, wx + h * a10, wy + h * a11, wz + h * a12,
+        )
+        c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12 = f(
+            vx + h * b3, vy + h * b4, vz + h * b5, qw + h * b6, qx + h * b7, qy + h * b8,
+            qz + h * b9, wx + h * b10, wy + h * b11, wz + h * b12,
+        )
+        d0, d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12 = f(
+            vx + dt * c3, vy + dt * c4, vz + dt * c5, qw + dt * c6, qx + dt * c7, qy + dt * c8,
+            qz + dt * c9, wx + dt * c10, wy + dt * c11, wz + dt * c12,
+        )
         c = dt / 6.0
-        out = [s + c * (a + 2.0 * b + 2.0 * e + d) for s, a, b, e, d in zip(state, k1, k2, k3, k4)]
-        n = 1.0 / math.sqrt(out[6] ** 2 + out[7] ** 2 + out[8] ** 2 + out[9] ** 2)
-        out[6] *= n
-        out[7] *= n
-        out[8] *= n
-        out[9] *= n
-        return tuple(out)
+        x1 = x + c * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+        y1 = y + c * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        z1 = z + c * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        vx1 = vx + c * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+        vy1 = vy + c * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+        vz1 = vz + c * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
+        qw1 = qw + c * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
+        qx1 = qx + c * (a7 + 2.0 * b7 + 2.0 * c7 + d7)
+        qy1 = qy + c * (a8 + 2.0 * b8 + 2.0 * c8 + d8)
+        qz1 = qz + c * (a9 + 2.0 * b9 + 2.0 * c9 + d9)
+        wx1 = wx + c * (a10 + 2.0 * b10 + 2.0 * c10 + d10)
+        wy1 = wy + c * (a11 + 2.0 * b11 + 2.0 * c11 + d11)
+        wz1 = wz + c * (a12 + 2.0 * b12 + 2.0 * c12 + d12)
+
+        n = 1.0 / math.sqrt(qw1 ** 2 + qx1 ** 2 + qy1 ** 2 + qz1 ** 2)
+        return (x1, y1, z1, vx1, vy1, vz1, qw1 * n, qx1 * n, qy1 * n, qz1 * n, wx1, wy1, wz1)
 
     @staticmethod
     def pose(state: State) -> tuple[Vec3, Vec3, Vec3, Vec3]:
