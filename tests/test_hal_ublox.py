@@ -7,7 +7,7 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_emul.drivers.ubx import UbxParser, decode_nav_pvt, ubx_checksum
+from firmware_emul.drivers.ubx import MAX_PAYLOAD, UbxParser, decode_nav_pvt, ubx_checksum
 from firmware_emul.hal.clock import SimClock
 from firmware_emul.hal.devices.ublox import (
     CLASS_NAV,
@@ -67,7 +67,11 @@ def test_parser_resynchronises_after_garbage_and_corruption(garbage, flip, chunk
     good = [ubx_frame(1, 7, encode_nav_pvt(_fix(t=1000 * i), UbloxParams())) for i in range(3)]
     bad = bytearray(good[1])
     bad[flip[0]] ^= flip[1]  # one corrupted byte somewhere in the middle frame
-    stream = garbage[0] + good[0] + garbage[1] + bytes(bad) + garbage[2] + good[2]
+    # then an idle line long enough to complete any plausible length: a corrupted length byte
+    # makes the parser wait for that many bytes before the checksum rejects the frame (as on
+    # a live port, where the next frames complete it)
+    idle = bytes(MAX_PAYLOAD + 8)
+    stream = garbage[0] + good[0] + garbage[1] + bytes(bad) + garbage[2] + good[2] + idle
     parser = UbxParser()
     out = []
     for i in range(0, len(stream), chunk):
