@@ -1,20 +1,21 @@
 """What the sensors measure: the samples that cross the physics <-> firmware link.
 
-These frozen records are the only view of the world the flight controller gets (the link
-codec of ``docs/link-protocol.md`` carries exactly these fields). Frames are MAVLink's: body
+These immutable records are the only view of the world the flight controller gets (the link
+codec of ``docs/link-protocol.md`` carries exactly these fields). They are named tuples: both
+processes build several of them every 2 ms exchange, and a named tuple is built about three
+times faster than a frozen dataclass. Frames are MAVLink's: body
 FRD, earth NED. Times are integer microseconds of simulated time. SI units, except where a
 field name says otherwise (degrees of latitude/longitude, gauss, degrees Celsius).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 Vec3 = tuple[float, float, float]
 
 
-@dataclass(frozen=True, slots=True)
-class ImuSample:
+class ImuSample(NamedTuple):
     """One IMU sample: gyro [rad/s, FRD], accelerometer specific force [m/s^2, FRD]
     (at rest and level it reads (0, 0, -9.81)), die temperature [degC]."""
 
@@ -24,8 +25,7 @@ class ImuSample:
     temperature_c: float
 
 
-@dataclass(frozen=True, slots=True)
-class BaroSample:
+class BaroSample(NamedTuple):
     """Barometer: static pressure [Pa] and the sensor's temperature [degC]."""
 
     t_us: int
@@ -33,8 +33,7 @@ class BaroSample:
     temperature_c: float
 
 
-@dataclass(frozen=True, slots=True)
-class PowerSample:
+class PowerSample(NamedTuple):
     """Power meter: battery terminal voltage [V] and current drawn [A]."""
 
     t_us: int
@@ -42,8 +41,7 @@ class PowerSample:
     current_a: float
 
 
-@dataclass(frozen=True, slots=True)
-class GpsSample:
+class GpsSample(NamedTuple):
     """GNSS fix: WGS-84 position [deg, deg, m above mean sea level], velocity [m/s, NED],
     fix type (0 none, 2 2D, 3 3D), satellites used, accuracies [m, m, m/s]."""
 
@@ -59,16 +57,14 @@ class GpsSample:
     s_acc_mps: float
 
 
-@dataclass(frozen=True, slots=True)
-class MagSample:
+class MagSample(NamedTuple):
     """Magnetometer: magnetic field [gauss, FRD]."""
 
     t_us: int
     field_gauss: Vec3
 
 
-@dataclass(frozen=True, slots=True)
-class TruthSample:
+class TruthSample(NamedTuple):
     """The physics' true state, for SIMSTATE and logs only (no flight code may read it):
     attitude roll, pitch, yaw [rad, FRD to NED], body rates [rad/s, FRD], position
     [deg, deg, m MSL], velocity [m/s, NED]."""
@@ -84,8 +80,7 @@ class TruthSample:
     vel_ned: Vec3
 
 
-@dataclass(frozen=True, slots=True)
-class SensorFrame:
+class SensorFrame(NamedTuple):
     """Everything the physics delivers at one exchange: every IMU sample since the previous
     frame (oldest first, as a FIFO delivers them) and the slower sensors when they are due."""
 
@@ -99,8 +94,7 @@ class SensorFrame:
     truth: TruthSample | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class ActuatorFrame:
+class ActuatorFrame(NamedTuple):
     """The firmware's answer: the frame it answers, four normalised motor commands in [0, 1]
     (rotor order 1..4 of the paper), and whether the vehicle is armed."""
 

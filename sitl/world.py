@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -356,7 +356,7 @@ class World:
             due["gps"] += self.gps.period_us
             fix = self.gps.sample(t_us, p, v_ef)
             if self._gps_out(t_us):
-                fix = replace(fix, fix_type=0, num_sats=0, h_acc_m=99.0, v_acc_m=99.0,
+                fix = fix._replace(fix_type=0, num_sats=0, h_acc_m=99.0, v_acc_m=99.0,
                               s_acc_mps=9.9)
             self._pending["gps"] = fix
         if t_us >= due["mag"]:
