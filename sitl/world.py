@@ -357,7 +357,7 @@ class World:
             fix = self.gps.sample(t_us, p, v_ef)
             if self._gps_out(t_us):
                 fix = fix._replace(fix_type=0, num_sats=0, h_acc_m=99.0, v_acc_m=99.0,
-                              s_acc_mps=9.9)
+                                   s_acc_mps=9.9)
             self._pending["gps"] = fix
         if t_us >= due["mag"]:
             due["mag"] += self.mag.period_us
