@@ -200,3 +200,20 @@ def test_draw_is_step_without_the_record():
     before = drawn.state
     drawn.draw(HOVER, RHO0, DT)
     assert drawn.state != before and drawn.state.consumed_ah > before.consumed_ah
+
+
+@settings(max_examples=100, deadline=None)
+@given(soc=st.floats(0.0, 1.0), speeds=st.tuples(*[st.floats(-1500.0, 1500.0)] * 4),
+       rho=st.floats(0.3, 1.5))
+def test_draw_uses_the_published_power_and_open_circuit_voltage(soc, speeds, rho) -> None:
+    """draw() writes electrical_power_w and open_circuit_voltage out inline for speed: with no
+    internal resistance its voltage is the open-circuit voltage and its drive current carries
+    exactly the published power, so the inline copies cannot drift from the functions."""
+    params = BatteryParams(internal_resistance_ohm=0.0)
+    battery = Battery(params, PAPER, remaining_fraction=soc)
+    emf = battery.open_circuit_voltage(soc)
+    power = battery.electrical_power_w(speeds, rho)
+    volts = battery.draw(speeds, rho, DT)
+    assert volts == emf
+    drive_current = battery.state.current_a - params.avionics_current_a
+    assert drive_current * emf == pytest.approx(power, rel=1e-12, abs=1e-9)
