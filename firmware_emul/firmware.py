@@ -715,6 +715,22 @@ class Firmware:
         self.nav.go_to(north_m, east_m, -down_m, yaw_rad)
         return ACCEPTED
 
+    def set_velocity_target_ned(self, v_north: float, v_east: float, v_down: float,
+                                yaw_rad: float | None = None,
+                                body: bool = False) -> CommandOutcome:
+        values = (v_north, v_east, v_down) + ((yaw_rad,) if yaw_rad is not None else ())
+        if not all(math.isfinite(v) for v in values):
+            return CommandOutcome(Result.DENIED, "Velocity target: non-finite value")
+        refusal = self._guided_only("Velocity target")
+        if refusal:
+            return refusal
+        if body:  # forward, right, down along the heading (MAV_FRAME_BODY_NED)
+            yaw = self.ahrs.estimate().yaw
+            c, s = math.cos(yaw), math.sin(yaw)
+            v_north, v_east = c * v_north - s * v_east, s * v_north + c * v_east
+        self.nav.set_velocity(v_north, v_east, v_down, yaw_rad, self.now_us)
+        return ACCEPTED
+
     def change_speed(self, speed_mps: float) -> CommandOutcome:
         if not math.isfinite(speed_mps) or speed_mps <= 0.0 or speed_mps > 50.0:
             return CommandOutcome(Result.DENIED, f"Change speed: bad speed {speed_mps!r}")

@@ -42,6 +42,9 @@ LOCAL_SCALE = 1e4  # MISSION_ITEM_INT: local x, y are metres * 1e4
 
 #: How long a SET_ATTITUDE_TARGET stays in force [us] (ArduPilot's GUID_TIMEOUT, 3 s).
 ATTITUDE_TARGET_TIMEOUT_US = 3_000_000
+#: How long a GUIDED velocity target stays in force [us]: ArduCopter stops a vehicle whose
+#: velocity commands have not been renewed for 3 s.
+VELOCITY_TARGET_TIMEOUT_US = 3_000_000
 
 
 # A named tuple: built every tick, where a frozen dataclass costs about 1-2 us more.
@@ -129,6 +132,8 @@ class Navigator:
         self.target_yaw: float | None = None
         self.attitude_target: tuple[float, float, float, float | None, float] | None = None
         self.attitude_target_us = 0
+        self.velocity_target: tuple[float, float, float] | None = None  # north, east, climb
+        self.velocity_target_us = 0
         self.home_ne = (0.0, 0.0)
         self.speed = self.limits.wpnav_speed
         self.lean = (0.0, 0.0)
@@ -151,6 +156,7 @@ class Navigator:
         self.target_alt = nav.altitude
         self.target_yaw = nav.yaw
         self.attitude_target = None
+        self.velocity_target = None
         self.landing = mode == Mode.LAND
         self.taking_off = False
         self.rtl_stage = "climb" if mode == Mode.RTL else ""
@@ -168,12 +174,32 @@ class Navigator:
         self.target_alt = altitude
         self.target_yaw = nav.yaw
         self.attitude_target = None
+        self.velocity_target = None
         self.taking_off = True
 
     def go_to(self, north: float, east: float, altitude: float, yaw: float | None) -> None:
         """GUIDED position target [m NED from origin, m above home]."""
         self.target_ne = (north, east)
         self.target_alt = altitude
+        if yaw is not None:
+            self.target_yaw = yaw
+        self.attitude_target = None
+        self.velocity_target = None
+        self.taking_off = False
+
+    def set_velocity(self, v_north: float, v_east: float, v_down: float, yaw: float | None,
+                     now_us: int) -> None:
+        """GUIDED velocity target [m/s, NED] (SET_POSITION_TARGET_* with only velocities),
+        in force for VELOCITY_TARGET_TIMEOUT_US: the horizontal part limited to the move
+        speed (WPNAV_SPEED or DO_CHANGE_SPEED), the vertical to the climb and descent
+        speeds; the altitude target moves with the climb rate, as in the climb-rate modes."""
+        speed = math.hypot(v_north, v_east)
+        if speed > self.speed:
+            v_north, v_east = v_north * self.speed / speed, v_east * self.speed / speed
+        lim = self.limits
+        climb = max(-lim.speed_down, min(lim.speed_up, -v_down))
+        self.velocity_target = (v_north, v_east, climb)
+        self.velocity_target_us = now_us
         if yaw is not None:
             self.target_yaw = yaw
         self.attitude_target = None
@@ -189,6 +215,7 @@ class Navigator:
         """GUIDED / GUIDED_NOGPS attitude target (SET_ATTITUDE_TARGET) with a climb rate."""
         self.attitude_target = (roll, pitch, yaw, yaw_rate, climb)
         self.attitude_target_us = now_us
+        self.velocity_target = None
 
     # -- the setpoint ------------------------------------------------------------------------
 
@@ -196,6 +223,11 @@ class Navigator:
         """A SET_ATTITUDE_TARGET is in force (received within ATTITUDE_TARGET_TIMEOUT_US)."""
         return (self.attitude_target is not None
                 and now_us - self.attitude_target_us <= ATTITUDE_TARGET_TIMEOUT_US)
+
+    def velocity_target_active(self, now_us: int) -> bool:
+        """A GUIDED velocity target is in force (received within VELOCITY_TARGET_TIMEOUT_US)."""
+        return (self.velocity_target is not None
+                and now_us - self.velocity_target_us <= VELOCITY_TARGET_TIMEOUT_US)
 
     def update_position(self, mode: Mode, nav: NavState, pilot: PilotInput, dt: float) -> None:
         """Position loop (50 Hz): lean angles for the modes that hold or track a position.
@@ -214,6 +246,12 @@ class Navigator:
             fwd, right = -pilot.pitch * self.speed, pilot.roll * self.speed
             lean = self.pos_ctl.update_velocity((c * fwd - s * right, s * fwd + c * right), vel,
                                                 nav.yaw, dt)
+            self.target_ne = pos
+        elif mode == Mode.GUIDED and self.velocity_target_active(nav.t_us):
+            # A velocity target flies the velocity loop, as the sticks do in LOITER; the held
+            # position follows the vehicle, so it stops where it is when the target ends.
+            v_north, v_east, _ = self.velocity_target  # type: ignore[misc]
+            lean = self.pos_ctl.update_velocity((v_north, v_east), vel, nav.yaw, dt)
             self.target_ne = pos
         else:
             lean = self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt)
@@ -252,6 +290,15 @@ class Navigator:
                 return Setpoint(roll, pitch, yaw, climb=climb, altitude=altitude)
             if mode == Mode.GUIDED_NOGPS:
                 return self._hold(nav)._replace(roll=0.0, pitch=0.0)
+            if self.velocity_target is not None:
+                if self.velocity_target_active(nav.t_us):
+                    climb = self.velocity_target[2]
+                    return Setpoint(*self.lean, self.target_yaw, climb=climb,  # type: ignore[arg-type]
+                                    altitude=self._climb_altitude(climb, nav))
+                # The velocity targets stopped: stop and hold where the vehicle is now.
+                self.velocity_target = None
+                self.target_ne = (nav.north, nav.east) if nav.position_valid else None
+                self.target_alt = nav.altitude
             return self._hold(nav)
         if mode == Mode.BRAKE:
             # Stop where the mode was entered and hold there (position and altitude).

@@ -174,6 +174,14 @@ class VehicleApi(Protocol):
         """SET_POSITION_TARGET_LOCAL_NED (position relative to the EKF origin, GUIDED)."""
         ...
 
+    def set_velocity_target_ned(self, v_north: float, v_east: float, v_down: float,
+                                yaw_rad: float | None = None,
+                                body: bool = False) -> CommandOutcome:
+        """SET_POSITION_TARGET_* with only velocities, GUIDED: fly this velocity [m/s, NED;
+        with ``body``, forward/right/down along the heading] for up to 3 s, then stop and
+        hold (as ArduCopter); the horizontal speed is limited to WPNAV_SPEED."""
+        ...
+
     def change_speed(self, speed_mps: float) -> CommandOutcome: ...
 
     def set_attitude_target(self, quaternion: tuple[float, float, float, float] | None,

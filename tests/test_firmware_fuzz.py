@@ -26,6 +26,8 @@ calls = st.one_of(
     st.tuples(st.just("return_to_launch"), st.tuples()),
     st.tuples(st.just("reposition"), st.tuples(wild, wild, wild)),
     st.tuples(st.just("set_position_target_ned"), st.tuples(wild, wild, wild, wild)),
+    st.tuples(st.just("set_velocity_target_ned"),
+              st.tuples(wild, wild, wild, wild, st.booleans())),
     st.tuples(st.just("change_speed"), st.tuples(wild)),
     st.tuples(st.just("set_attitude_target"),
               st.tuples(st.one_of(st.none(), st.tuples(wild, wild, wild, wild)),
