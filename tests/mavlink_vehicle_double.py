@@ -120,6 +120,10 @@ class VehicleDouble:
                                 yaw_rad: float | None = None) -> CommandOutcome:
         return self._record("set_position_target_ned", north_m, east_m, down_m, yaw_rad)
 
+    def set_velocity_target_ned(self, v_north: float, v_east: float, v_down: float,
+                                yaw_rad: float | None = None, body: bool = False):
+        return self._record("set_velocity_target_ned", v_north, v_east, v_down, yaw_rad, body)
+
     def change_speed(self, speed_mps: float) -> CommandOutcome:
         return self._record("change_speed", speed_mps)
 

@@ -195,16 +195,44 @@ def test_position_targets(rig: Rig) -> None:
                                             210100000, 12.0, 0, 0, 0, 0, 0, 0, 0, 0)
     mav.set_position_target_local_ned_send(0, 1, 1, 1, mask_position_only, NAN, 0, 0,
                                            0, 0, 0, 0, 0, 0, 0, 0)
-    mav.set_position_target_local_ned_send(0, 1, 1, 1, 0b0000_1111_1100_0111, 0, 0, 0,
-                                           1, 1, 0, 0, 0, 0, 0, 0)  # velocity only
     mav.set_position_target_global_int_send(0, 1, 1, 6, mask_position_only, 950000000,
                                             0, 12.0, 0, 0, 0, 0, 0, 0, 0, 0)
+    mav.set_position_target_local_ned_send(0, 1, 1, 1, 0b0000_1111_1111_1111, 1, 2, 3,
+                                           1, 1, 0, 0, 0, 0, 0, 0)  # everything ignored
     _settle(rig)
     assert rig.vehicle.called("set_position_target_ned") == [(10.0, -5.0, -20.0, None),
                                                              (1.0, 2.0, -3.0, pytest.approx(0.7))]
     assert rig.vehicle.called("reposition") == [pytest.approx((52.23, 21.01, 12.0))]
     assert rig.server.stats["position_target_out_of_range"] == 2
     assert rig.server.stats["position_target_unsupported_mask"] == 1
+
+
+def test_velocity_targets(rig: Rig) -> None:
+    """Every position ignored and the velocities given: a velocity target, in the local
+    frames (north/east/down), the heading frames BODY_NED and BODY_OFFSET_NED (forward,
+    right, down) and the global ones (north/east/down)."""
+    mav = rig.gcs.mav
+    velocity_only = 0b0000_1001_1100_0111  # positions, accelerations, yaw rate ignored
+    no_yaw = velocity_only | 0x400
+    mav.set_position_target_local_ned_send(0, 1, 1, 1, no_yaw, 0, 0, 0, 1, -2, 0.5,
+                                           0, 0, 0, 0, 0)
+    mav.set_position_target_local_ned_send(0, 1, 1, 8, velocity_only, 0, 0, 0, 2, 0, 0,
+                                           0, 0, 0, 1.5, 0)
+    mav.set_position_target_global_int_send(0, 1, 1, 6, no_yaw, 0, 0, 0, 0, 3, -1,
+                                            0, 0, 0, 0, 0)
+    mav.set_position_target_local_ned_send(0, 1, 1, 1, no_yaw, 0, 0, 0, NAN, 0, 0,
+                                           0, 0, 0, 0, 0)
+    mav.set_position_target_local_ned_send(0, 1, 1, 12, no_yaw, 0, 0, 0, 1, 0, 0,
+                                           0, 0, 0, 0, 0)  # BODY_FRD: not flown
+    _settle(rig)
+    assert rig.vehicle.called("set_velocity_target_ned") == [
+        (1.0, -2.0, 0.5, None, False),
+        (2.0, 0.0, 0.0, pytest.approx(1.5), True),
+        (0.0, 3.0, -1.0, None, False),
+    ]
+    assert rig.vehicle.called("set_position_target_ned") == []
+    assert rig.server.stats["position_target_out_of_range"] == 1
+    assert rig.server.stats["position_target_unsupported_frame"] == 1
 
 
 def test_manual_control_and_rc_override(rig: Rig) -> None:

@@ -64,12 +64,17 @@ QUATERNION_NORM_TOLERANCE = 1e-3
 GLOBAL_FRAMES_RELATIVE = (3, 6)  # MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT)
 GLOBAL_FRAMES_MSL = (0, 5)  # MAV_FRAME_GLOBAL(_INT)
 MAV_FRAME_LOCAL_NED = 1
+#: Frames of a velocity target: along north/east/down, or along the heading (forward, right,
+#: down: MAV_FRAME_BODY_NED and BODY_OFFSET_NED, which ArduCopter rotates by the yaw only).
+VELOCITY_FRAMES_EARTH = (MAV_FRAME_LOCAL_NED, 7)  # LOCAL_NED, LOCAL_OFFSET_NED
+VELOCITY_FRAMES_HEADING = (8, 9)  # BODY_NED, BODY_OFFSET_NED
 
 # SET_ATTITUDE_TARGET.type_mask
 ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE = 1, 2, 4
 ATT_IGNORE_THRUST, ATT_IGNORE_ATTITUDE = 64, 128
 # POSITION_TARGET_TYPEMASK
 POS_IGNORE_XYZ = 0x7
+VEL_IGNORE_XYZ = 0x38
 POS_IGNORE_YAW = 0x400
 
 MANUAL_AXIS_LIMIT = 1000
@@ -390,8 +395,32 @@ class CommandService:
         if not outcome.ok:
             self._server.stats["attitude_target_refused"] += 1
 
+    @staticmethod
+    def _velocity_only(type_mask: int) -> bool:
+        """Every position ignored and no velocity: a velocity target (as ArduCopter)."""
+        return (type_mask & POS_IGNORE_XYZ == POS_IGNORE_XYZ
+                and not type_mask & VEL_IGNORE_XYZ)
+
+    def _velocity_target(self, m: MAVLinkMessage, heading_frame: bool) -> None:
+        yaw = None if m.type_mask & POS_IGNORE_YAW else m.yaw
+        values = (m.vx, m.vy, m.vz) + (() if yaw is None else (yaw,))
+        if not all(math.isfinite(v) and abs(v) <= 1e6 for v in values):
+            self._server.stats["position_target_out_of_range"] += 1
+            return
+        outcome = self._server.vehicle.set_velocity_target_ned(m.vx, m.vy, m.vz, yaw,
+                                                               heading_frame)
+        if not outcome.ok:
+            self._server.stats["velocity_target_refused"] += 1
+
     def _on_position_target_local(self, m: MAVLinkMessage, source: Source) -> None:
-        if m.coordinate_frame != MAV_FRAME_LOCAL_NED:
+        frame = m.coordinate_frame
+        if self._velocity_only(m.type_mask):
+            if frame not in VELOCITY_FRAMES_EARTH + VELOCITY_FRAMES_HEADING:
+                self._server.stats["position_target_unsupported_frame"] += 1
+                return
+            self._velocity_target(m, frame in VELOCITY_FRAMES_HEADING)
+            return
+        if frame != MAV_FRAME_LOCAL_NED:
             self._server.stats["position_target_unsupported_frame"] += 1
             return
         if m.type_mask & POS_IGNORE_XYZ:
@@ -407,15 +436,18 @@ class CommandService:
             self._server.stats["position_target_refused"] += 1
 
     def _on_position_target_global(self, m: MAVLinkMessage, source: Source) -> None:
+        if m.coordinate_frame not in GLOBAL_FRAMES_RELATIVE + GLOBAL_FRAMES_MSL:
+            self._server.stats["position_target_unsupported_frame"] += 1
+            return
+        if self._velocity_only(m.type_mask):
+            self._velocity_target(m, False)  # velocities of a global target are north/east/down
+            return
         if m.type_mask & POS_IGNORE_XYZ:
             self._server.stats["position_target_unsupported_mask"] += 1
             return
         lat, lon = m.lat_int * 1e-7, m.lon_int * 1e-7
         if abs(lat) > 90.0 or abs(lon) > 180.0:
             self._server.stats["position_target_out_of_range"] += 1
-            return
-        if m.coordinate_frame not in GLOBAL_FRAMES_RELATIVE + GLOBAL_FRAMES_MSL:
-            self._server.stats["position_target_unsupported_frame"] += 1
             return
         relative = self._relative_alt(m.coordinate_frame, m.alt)
         if relative is None:
