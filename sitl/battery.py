@@ -235,27 +235,8 @@ class Battery:
         step): draw power for dt [s] and return the terminal voltage [V] after it."""
         if not 0.0 < dt < math.inf:  # false for NaN too
             raise ValueError(f"dt must be finite and > 0 s, got {dt!r}")
-        # electrical_power_w and open_circuit_voltage, inline for speed (the same operations).
-        if density_kgm3 != self._density:  # every step while the altitude changes
-            if not 0.0 < density_kgm3 < math.inf:  # false for NaN too
-                raise ValueError(f"density_kgm3 must be finite and > 0, got {density_kgm3!r}")
-            self._power_per_w3 = self._power_coeff / math.sqrt(density_kgm3)
-            self._density = density_kgm3
-        w1, w2, w3, w4 = (abs(rotor_speeds[0]), abs(rotor_speeds[1]), abs(rotor_speeds[2]),
-                          abs(rotor_speeds[3]))
-        cubes = w1 * w1 * w1 + w2 * w2 * w2 + w3 * w3 * w3 + w4 * w4 * w4
-        if not cubes < math.inf:  # a sum of cubes >= 0: false for inf and NaN
-            raise ValueError(f"rotor_speeds must be finite, got {tuple(rotor_speeds)!r}")
-        power = self._power_per_w3 * cubes
-        soc = self._remaining_fraction  # in [0, 1] by construction
-        points = self._soc_points
-        i = bisect_right(points, soc)
-        if i >= len(points):
-            emf = self._pack_volts[-1]
-        else:
-            s0, s1 = points[i - 1], points[i]
-            v0, v1 = self._pack_volts[i - 1], self._pack_volts[i]
-            emf = v0 + (v1 - v0) * (soc - s0) / (s1 - s0)
+        power = self.electrical_power_w(rotor_speeds, density_kgm3)
+        emf = self.open_circuit_voltage(self._remaining_fraction)  # in [0, 1] by construction
         p = self.params
         resistance = p.internal_resistance_ohm
         avionics = p.avionics_current_a
