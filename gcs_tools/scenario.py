@@ -246,7 +246,7 @@ class VehicleSpec:
 
     seed: int = 0
     speedup: float | None = None
-    dynamics: str = "paper"
+    dynamics: str = "rigid-body"
     without: tuple[str, ...] = ()
     additions: tuple[str, ...] | None = None
     params: tuple[tuple[str, float], ...] = ()
@@ -550,7 +550,7 @@ def _parse_vehicle(table: object, base: Path) -> VehicleSpec:
     if speedup_value != "max":
         speedup = _number("[vehicle] speedup (a number > 0 or \"max\")", speedup_value,
                           positive=True)
-    dynamics = t.get("dynamics", "paper")
+    dynamics = t.get("dynamics", "rigid-body")
     if dynamics not in VARIANTS:
         raise ScenarioError(f"[vehicle] dynamics: {dynamics!r}; choose one of "
                             f"{', '.join(VARIANTS)}")

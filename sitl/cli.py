@@ -154,7 +154,9 @@ def add_world_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speedup", type=argtypes.speedup, default=1.0, metavar="X|max",
                    help="simulated seconds per wall second (default 1; max: flat out)")
     p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of every random draw")
-    p.add_argument("--dynamics", default="paper", choices=list(VARIANTS))
+    p.add_argument("--dynamics", default="rigid-body", choices=list(VARIANTS),
+                   help="rigid-body (default: Newton-Euler, errata E1-E3 corrected) or paper "
+                   "(eqs 42-51 as printed)")
     p.add_argument("--without", action="append", metavar="TERM",
                    help="switch a model term off (repeatable or comma-separated)")
     p.add_argument("--with", dest="additions", action="append", metavar="NAME",

@@ -97,7 +97,7 @@ class WorldConfig:
         start_position: initial position [m, NWU] (the vehicle starts at rest).
     """
 
-    dynamics: str = "paper"
+    dynamics: str = "rigid-body"
     without: frozenset[str] = frozenset()
     additions: frozenset[str] = frozenset(ADDITIONS)
     sensors: bool = True

@@ -147,7 +147,7 @@ def test_every_example_parses():
     ("[[step]]\nwait = 1", "seed = -1", "integer >= 0"),
     ("[[step]]\nwait = 1", "speedup = 0", "must be > 0"),
     ("[[step]]\nwait = 1", "dynamics = \"magic\"", "choose one of"),
-    ("[[step]]\nwait = 1", "without = [\"drag\"]", "not a term of the paper model"),
+    ("[[step]]\nwait = 1", "without = [\"drag\"]", "not a term of the rigid-body model"),
     ("[[step]]\nwait = 1", "with = [\"rockets\"]", "unknown addition"),
     ("[[step]]\nwait = 1", "wind = \"fast\"", "[vehicle] wind"),
     ("[[step]]\nwait = 1", "home = \"1,2\"", "[vehicle] home"),

@@ -16,7 +16,7 @@ HOVER_U = PAPER.hover_rotor_speed / 35.0
 
 
 def test_without_additions_the_world_is_the_printed_model():
-    world = World(WorldConfig(additions=frozenset(), sensors=False))
+    world = World(WorldConfig(dynamics="paper", additions=frozenset(), sensors=False))
     model = make_model("paper")
     s = model.initial_state()
     w = (22.0, 22.5, 22.2, 22.4)
