@@ -256,3 +256,21 @@ def test_step_is_bit_identical_to_rk4_over_the_derivative(state, rotors, force, 
     model = make_model("paper", without=without)
     expected = rk4_over_derivative(model, state, rotors, 0.001, force, torque, scale)
     assert model.step(state, rotors, 0.001, force, torque, scale) == expected
+
+
+@pytest.mark.parametrize("variant", ["paper", "rigid-body"])
+def test_a_coasting_vehicle_turns_only_in_the_printed_model(variant: str) -> None:
+    """Level, at hover rotor speed, coasting at 2 m/s: the printed rotor Coriolis force (E3,
+    eq 44) turns the velocity at 2 m_w S / m rad/s without changing the speed; the rigid body
+    coasts straight (docs/model.md, "Which one flies")."""
+    model = make_model(variant)
+    w = math.sqrt(PAPER.m * PAPER.g / (4.0 * PAPER.b))
+    state = model.initial_state(velocity_b=(2.0, 0.0, 0.0))
+    for _ in range(1000):
+        state = model.step(state, (w, w, w, w), 0.001)
+    _, v_ef, euler, _ = model.pose(state)
+    course = math.atan2(v_ef[1], v_ef[0])  # NWU: positive towards west
+    turn_rate = 2.0 * PAPER.m_w * 4.0 * w / PAPER.m if variant == "paper" else 0.0
+    assert course == pytest.approx(-turn_rate * 1.0, abs=1e-6)
+    assert math.hypot(v_ef[0], v_ef[1]) == pytest.approx(2.0, abs=1e-9)
+    assert max(abs(a) for a in euler) < 1e-12
