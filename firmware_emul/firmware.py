@@ -65,7 +65,7 @@ from firmware_emul.vehicle_api import (
     SensorHealth,
     Telemetry,
 )
-from sitl.samples import ActuatorFrame, MagSample, SensorFrame
+from sitl.samples import ActuatorFrame, MagSample, SensorFrame, TruthSample
 
 MAV_SEVERITY_CRITICAL = 2
 MAV_SEVERITY_WARNING = 4
@@ -155,7 +155,7 @@ class Firmware:
         self.sensor_failsafe = SensorLinkFailsafe()
         self.fence = Fence()
         self.fast_period_us = round(1e6 / self.params.as_float("SCHED_LOOP_RATE"))
-        self.nav: Navigator | None = None
+        self._nav: Navigator | None = None  # built with the controllers
         self._apply_params()
         self._texts: list[tuple[int, str]] = []
         self.motors: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
@@ -166,7 +166,7 @@ class Firmware:
         self._position_lost = False
         self.last_sensor_us: int | None = None
         self.stale_frames = 0
-        self.truth = None
+        self.truth: TruthSample | None = None
         self.home: tuple[float, float, float] | None = None
         self.zero_msl = 0.0  # altitude above the sea where the baro altitude is 0 [m]
         self.origin: tuple[float, float, float] | None = None
@@ -264,13 +264,19 @@ class Firmware:
             rtl_alt_final=p.as_float("RTL_ALT_FINAL") / 100.0,
             rtl_loiter_s=p.as_float("RTL_LOIT_TIME") / 1000.0,
         )
-        if self.nav is None:
-            self.nav = Navigator(self.position_ctl, limits)
+        if self._nav is None:
+            self._nav = Navigator(self.position_ctl, limits)
         else:
-            speed = self.nav.speed  # a DO_CHANGE_SPEED outlives a rebuild
-            self.nav.pos_ctl, self.nav.limits = self.position_ctl, limits
-            self.nav.set_speed(speed)
-        self.nav.fast_dt = self.fast_period_us * 1e-6
+            speed = self._nav.speed  # a DO_CHANGE_SPEED outlives a rebuild
+            self._nav.pos_ctl, self._nav.limits = self.position_ctl, limits
+            self._nav.set_speed(speed)
+        self._nav.fast_dt = self.fast_period_us * 1e-6
+
+    @property
+    def nav(self) -> Navigator:
+        """The navigator of the position modes (built at boot with the controllers)."""
+        assert self._nav is not None, "the controllers are built at boot"
+        return self._nav
 
     def _param_changed(self, name: str, value: object) -> None:
         """A parameter changed: rebuild what depends on it at once. The controllers are
@@ -333,8 +339,8 @@ class Firmware:
             update_alt(t_us, -ad)
             if update_pos is not None:
                 update_pos(t_us, an, ae)
-        for sample in s.baro.read():
-            self.altitude.update_baro(sample)
+        for pressure in s.baro.read():
+            self.altitude.update_baro(pressure)
         for fix in s.gps.read():
             self._gps_fix(fix)
         for power in s.battery.read():
@@ -699,6 +705,7 @@ class Firmware:
         refusal = self._guided_only("Reposition")
         if refusal:
             return refusal
+        assert self.origin is not None  # a valid position has an origin
         north, east = local_tangent_plane(lat_deg, lon_deg, self.origin[0], self.origin[1])
         self.nav.go_to(north, east, relative_alt_m, None)
         return ACCEPTED

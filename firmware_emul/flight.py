@@ -293,7 +293,7 @@ class Navigator:
             if self.velocity_target is not None:
                 if self.velocity_target_active(nav.t_us):
                     climb = self.velocity_target[2]
-                    return Setpoint(*self.lean, self.target_yaw, climb=climb,  # type: ignore[arg-type]
+                    return Setpoint(*self.lean, self.target_yaw, climb=climb,
                                     altitude=self._climb_altitude(climb, nav))
                 # The velocity targets stopped: stop and hold where the vehicle is now.
                 self.velocity_target = None

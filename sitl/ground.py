@@ -239,7 +239,7 @@ class GroundContact:
                 raise ValueError(f"{name} must be 3 finite floats, got {tuple(value)!r}")
         if not math.isfinite(thrust_n):
             raise ValueError(f"thrust_n must be finite, got {thrust_n!r}")
-        for name, value in (("mass_kg", mass_kg), ("g", g), ("dt", dt)):
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        for name, scalar in (("mass_kg", mass_kg), ("g", g), ("dt", dt)):
+            if not (math.isfinite(scalar) and scalar > 0.0):
+                raise ValueError(f"{name} must be finite and > 0, got {scalar!r}")
         # Every input is finite; only a sum that overflowed brought us here. Nothing to reject.

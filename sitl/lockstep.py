@@ -22,7 +22,7 @@ exchange, so an in-process run gives the very trajectory of a two-process one.
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import Protocol
 
 from sitl.samples import ActuatorFrame, SensorFrame
 from sitl.world import World
@@ -34,7 +34,6 @@ class Controller(Protocol):
     def handle(self, frame: SensorFrame) -> ActuatorFrame: ...
 
 
-@runtime_checkable
 class SplitController(Protocol):
     """A controller whose send and receive can be separated (for the pipelined lockstep)."""
 
@@ -69,7 +68,10 @@ class Lockstep:
         self.armed = False
         self.exchanges = 0
         self.pipelined = bool(pipelined)
-        self._split = pipelined and isinstance(controller, SplitController)
+        # A SplitController (checked by its methods: a Protocol is not runtime-checkable once
+        # compiled)
+        self._split = pipelined and all(
+            callable(getattr(controller, name, None)) for name in ("send_frame", "receive_answer"))
         self._in_flight = False  # pipelined: a frame has been sent and not yet answered
         self._held: ActuatorFrame | None = None  # pipelined over handle(): the answer held
 

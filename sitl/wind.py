@@ -133,7 +133,7 @@ class DrydenTurbulence:
 
     def __init__(
         self,
-        intensity_w20_mps: float,
+        intensity_w20_mps: str | float,
         rng: np.random.Generator,
         dt: float,
         *,

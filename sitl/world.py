@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -183,7 +184,7 @@ class World:
         self._imu_fifo: list[ImuSample] = []
         self._frame = 0
         self.gps_outages: tuple[tuple[float, float], ...] = tuple(c.gps_outages)
-        self._pending: dict[str, object] = {}
+        self._pending: dict[str, Any] = {}  # sensor name -> its newest sample
         self._due_us = {"baro": 0, "power": 0, "gps": 0, "mag": 0, "truth": 0}
         self._next_due_us = 0  # the earliest of _due_us: no slower sensor is due before it
         if c.sensors:

@@ -37,10 +37,17 @@ STRUCTURES = ("cascade", "paper")
 class AttitudeState(Protocol):
     """What the controller reads from the attitude estimate (FRD/NED, rad and rad/s)."""
 
-    roll: float
-    pitch: float
-    yaw: float
-    rates: Vec3
+    @property
+    def roll(self) -> float: ...
+
+    @property
+    def pitch(self) -> float: ...
+
+    @property
+    def yaw(self) -> float: ...
+
+    @property
+    def rates(self) -> Vec3: ...
 
 
 # A named tuple: built every tick, where a frozen dataclass costs about 1-2 us more.

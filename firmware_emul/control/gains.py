@@ -40,11 +40,11 @@ def ardupilot_names(cls: type) -> dict[str, str]:
     return {f.metadata["param"]: f.name for f in _param_fields(cls)}
 
 
-def from_ardupilot(cls: type[T], params: Mapping[str, float], **own: float) -> T:
+def from_ardupilot(cls: type[T], params: Mapping[str, float], **own: object) -> T:
     """Build ``cls`` from ArduPilot-named values in ArduPilot units (missing names keep their
     defaults); ``own`` sets fields that have no ArduPilot name. Unknown ArduPilot names in
     ``params`` are ignored (the store holds every parameter of the vehicle)."""
-    kwargs: dict[str, float] = {}
+    kwargs: dict[str, object] = {}
     for f in _param_fields(cls):
         name = f.metadata["param"]
         if name in params:

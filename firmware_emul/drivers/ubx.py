@@ -20,7 +20,7 @@ MAX_PAYLOAD = 1024  # longer lengths are taken as corruption
 _NAV_PVT = struct.Struct("<IHBBBBBBIiBBBBiiiiIIiiiiiIIH6xihH")
 
 
-def ubx_checksum(data: bytes) -> tuple[int, int]:
+def ubx_checksum(data: bytes | bytearray) -> tuple[int, int]:
     """(CK_A, CK_B) of ``data`` (class, id, length, payload)."""
     ck_a = ck_b = 0
     for byte in data:

@@ -12,9 +12,12 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 
+from mypy_extensions import mypyc_attr
+
 from firmware_emul.hal.scheduler import Scheduler
 
 
+@mypyc_attr(native_class=False)  # compiled, an OSError subclass must stay a Python class
 class BusError(OSError):
     """A bus transaction failed (for example an I2C address that does not acknowledge)."""
 

@@ -11,10 +11,13 @@ from __future__ import annotations
 
 from typing import Protocol
 
+from mypy_extensions import mypyc_attr
+
 from firmware_emul.hal.bus import BusError, Device, check_transfer_args
 from firmware_emul.hal.scheduler import Scheduler
 
 
+@mypyc_attr(native_class=False)  # compiled, an OSError subclass must stay a Python class
 class I2cNackError(BusError):
     """No chip acknowledged the address."""
 

@@ -143,10 +143,12 @@ class PrearmInputs:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.type == "bool":
+            # the annotation's name (a type object once compiled, a string otherwise)
+            kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+            if kind == "bool":
                 if not isinstance(value, bool):
                     raise ValueError(f"PrearmInputs.{f.name} must be a bool, got {value!r}")
-            elif f.type == "int":
+            elif kind == "int":
                 if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                     raise ValueError(f"PrearmInputs.{f.name} must be an int >= 0, got {value!r}")
             elif isinstance(value, bool) or not isinstance(value, (int, float)) or not (

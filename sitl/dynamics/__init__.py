@@ -15,7 +15,8 @@ from sitl.dynamics.paper import STATE_NAMES, PaperModel
 from sitl.dynamics.rigid_body import RigidBodyModel
 from sitl.params import PAPER, QuadParams
 
-VARIANTS = {"paper": PaperModel, "rigid-body": RigidBodyModel}
+VARIANTS: dict[str, type[PaperModel] | type[RigidBodyModel]] = {
+    "paper": PaperModel, "rigid-body": RigidBodyModel}
 TERMS = {"paper": paper.TERMS, "rigid-body": rigid_body.TERMS}
 
 Model = PaperModel | RigidBodyModel

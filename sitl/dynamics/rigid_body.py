@@ -62,12 +62,12 @@ class RigidBodyModel:
     @staticmethod
     def euler(state: State) -> Vec3:
         """Euler angles (phi, theta, psi) [rad] of the attitude quaternion."""
-        return quat_to_euler(state[6:10])
+        return quat_to_euler((state[6], state[7], state[8], state[9]))
 
     @staticmethod
     def outputs(state: State) -> State:
         """(x, y, z, vx, vy, vz, phi, theta, psi, wx, wy, wz), the paper variant's layout."""
-        return (*state[0:6], *quat_to_euler(state[6:10]), *state[10:13])
+        return (*state[0:6], *RigidBodyModel.euler(state), *state[10:13])
 
     def derivative(
         self,
@@ -186,7 +186,8 @@ class RigidBodyModel:
             2.0 * (qx * qz - qw * qy) * vx + 2.0 * (qy * qz + qw * qx) * vy
             + (1.0 - 2.0 * (qx * qx + qy * qy)) * vz,
         )
-        return tuple(state[0:3]), v_ef, quat_to_euler(state[6:10]), tuple(state[10:13])
+        return ((state[0], state[1], state[2]), v_ef, RigidBodyModel.euler(state),
+                (state[10], state[11], state[12]))
 
     @staticmethod
     def from_pose(p_ef: Vec3, v_ef: Vec3, euler: Vec3, omega_b: Vec3) -> State:

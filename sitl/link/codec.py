@@ -22,7 +22,7 @@ import struct
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 from sitl.samples import (
     ActuatorFrame,
@@ -97,7 +97,7 @@ _SLOW_SIZES = ((HAS_BARO, _BARO.size), (HAS_POWER, _POWER.size), (HAS_GPS, _GPS.
 class LinkError(Exception):
     """Base of every link failure; ``str(error)`` is the reason, ``kind`` the counter name."""
 
-    kind = "link"
+    kind: ClassVar[str] = "link"
 
 
 class DecodeError(LinkError, ValueError):
@@ -257,11 +257,12 @@ def encode_sensors(frame: SensorFrame, flags: int = 0) -> bytes:
             presence |= HAS_POWER
             slow.append(_POWER.pack(p.t_us, p.voltage_v, p.current_a))
         if frame.gps is not None:
-            g = frame.gps
-            v = g.vel_ned
+            fix = frame.gps
+            v = fix.vel_ned
             presence |= HAS_GPS
-            slow.append(_GPS.pack(g.t_us, g.lat_deg, g.lon_deg, g.alt_msl_m, v[0], v[1], v[2],
-                                  g.h_acc_m, g.v_acc_m, g.s_acc_mps, g.fix_type, g.num_sats))
+            slow.append(_GPS.pack(fix.t_us, fix.lat_deg, fix.lon_deg, fix.alt_msl_m,
+                                  v[0], v[1], v[2], fix.h_acc_m, fix.v_acc_m, fix.s_acc_mps,
+                                  fix.fix_type, fix.num_sats))
         if frame.mag is not None:
             m = frame.mag.field_gauss
             presence |= HAS_MAG
