@@ -6,3 +6,7 @@ eqs (1)-(51). Frames: body BF = FLU, earth EF = NWU (see ``sitl.frames``). SI un
 """
 
 __version__ = "0.1.0"
+
+from sitl.compiled import activate as _activate_compiled
+
+_activate_compiled()  # before any hot module is imported: load them from a current build
