@@ -16,6 +16,7 @@ from firmware_emul.mavlink.links import parse_out
 from firmware_emul.process import LINKS, FirmwareOptions, run_firmware
 from firmware_emul.vehicle.params import ParamError
 from sitl import argtypes
+from sitl.compiled import version_line
 
 
 def _out(text: str) -> tuple[str, int]:
@@ -28,6 +29,8 @@ def _out(text: str) -> tuple[str, int]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="firmware-emul", allow_abbrev=False,
                                 description="Hornet flight controller emulator (one process).")
+    p.add_argument("--version", action="version", version=version_line("firmware-emul"),
+                   help="print the version and whether this run is compiled or pure Python")
     p.add_argument("--instance", type=argtypes.instance, default=0, help="SITL instance N (ports)")
     p.add_argument("--physics", type=argtypes.address, metavar="HOST:PORT",
                    help="physics link address (default 127.0.0.1:9002 + 10 N)")

@@ -22,6 +22,7 @@ from firmware_emul.mavlink.server import MavlinkServer
 from firmware_emul.mavlink.signing import load_key
 from firmware_emul.mavlink.tlog import TlogWriter
 from firmware_emul.vehicle.param_defs import default_store
+from sitl.compiled import build_mode
 from sitl.link.codec import Hello, LinkError, PeerBye, hello_problem
 from sitl.link.shm import ShmFirmwareLink, segment_path
 from sitl.link.udp import Address, UdpFirmwareLink, link_address
@@ -105,13 +106,14 @@ def build_links(options: FirmwareOptions, endpoints: InstanceEndpoints) -> list:
 
 
 def ready_line(sysid: int, links: list) -> str:
-    """`READY sysid=<n> udp=<host:port,...> tcp=<host:port>`: the one line a launcher or a
-    test waits for (the UDP targets a GCS listens on, the TCP address it connects to)."""
+    """`READY sysid=<n> udp=<host:port,...> tcp=<host:port> build=compiled|pure`: the one line
+    a launcher or a test waits for (the UDP targets a GCS listens on, the TCP address it
+    connects to, and whether the firmware runs the compiled hot path)."""
     udp = ",".join(f"{link.target[0]}:{link.target[1]}" for link in links
                    if isinstance(link, UdpOutLink))
     tcp = ",".join(f"{link.local_address[0]}:{link.local_address[1]}" for link in links
                    if isinstance(link, TcpServerLink))
-    return f"READY sysid={sysid} udp={udp} tcp={tcp or '-'}"
+    return f"READY sysid={sysid} udp={udp} tcp={tcp or '-'} build={build_mode()}"
 
 
 def make_link(options: FirmwareOptions) -> UdpFirmwareLink | ShmFirmwareLink:

@@ -34,6 +34,7 @@ from gcs_tools.connection import (
     mode_number,
 )
 from gcs_tools.missionfiles import MissionFileError, read_mission, write_mission
+from sitl.compiled import version_line
 
 SUBCOMMAND_MODULES: tuple[str, ...] = ("gcs_tools.fly", "gcs_tools.plot")
 """Modules of other subcommands, each with `register(subparsers)` like this file's
@@ -557,6 +558,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The `gcs` parser with every subcommand registered."""
     parser = OneLineParser(prog="gcs", description="Ground tools for an ArduPilot-style "
                            "copter over MAVLink (see docs/gcs.md).")
+    parser.add_argument("--version", action="version", version=version_line("gcs"),
+                        help="print the version and whether this run is compiled or pure Python")
     parser.add_argument("--connect", type=url_arg, default=DEFAULT_URL, metavar="URL",
                         help=f"pymavlink connection URL (default {DEFAULT_URL})")
     parser.add_argument("--timeout", type=positive_float, default=10.0, metavar="S",

@@ -18,6 +18,7 @@ import sys
 from collections.abc import Sequence
 
 from sitl import argtypes
+from sitl.compiled import version_line
 from sitl.dynamics import TERMS, VARIANTS, make_model
 from sitl.params import PAPER
 from sitl.replay import (
@@ -272,6 +273,8 @@ def build_vehicle_parser() -> argparse.ArgumentParser:
         description="Start one Hornet SITL vehicle: physics and firmware processes. Other "
         "commands: sitl physics | replay | demo (see `sitl COMMAND --help`).",
     )
+    p.add_argument("--version", action="version", version=version_line("sitl"),
+                   help="print the version and whether this run is compiled or pure Python")
     add_world_options(p)
     add_link_options(p)
     p.add_argument("--params", metavar="FILE", help="ArduPilot .parm file for the firmware")

@@ -18,6 +18,7 @@ import pytest
 
 from firmware_emul.firmware import Firmware
 from firmware_emul.vehicle.modes import Mode
+from sitl.compiled import build_mode
 from sitl.link.inprocess import InProcessLink
 from sitl.link.udp import UdpFirmwareLink, UdpPhysicsLink
 from sitl.physics_process import run_physics
@@ -66,7 +67,8 @@ def test_ready_line_instance_ports_duration_and_logs(tmp_path):
     ready = read_ready(proc)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
-    assert ready == "READY sysid=22 udp=127.0.0.1:14550,127.0.0.1:14561 tcp=127.0.0.1:5970"
+    assert ready == ("READY sysid=22 udp=127.0.0.1:14550,127.0.0.1:14561 tcp=127.0.0.1:5970 "
+                     f"build={build_mode()}")
     assert "READY" not in out  # exactly one READY line
     truth = (tmp_path / "truth.csv").read_text().splitlines()
     assert truth[0] == "t,x,y,z,vx,vy,vz,phi,theta,psi,wx,wy,wz,w1,w2,w3,w4"
