@@ -146,14 +146,14 @@ def test_disarm_rules() -> None:
     assert arming.disarm(in_flight=False) == (True, "") and not arming.armed
 
 
-def test_bad_inputs_are_named() -> None:
+def test_bad_inputs_are_named(refused) -> None:
     with pytest.raises(ValueError, match="PrearmInputs.battery_voltage must be a finite"):
         replace(READY, battery_voltage=math.nan)
-    with pytest.raises(ValueError, match="PrearmInputs.gyro_healthy must be a bool"):
+    with refused("PrearmInputs.gyro_healthy must be a bool"):
         replace(READY, gyro_healthy=1)
-    with pytest.raises(ValueError, match="PrearmInputs.gps_fix_type must be an int"):
+    with refused("PrearmInputs.gps_fix_type must be an int"):
         replace(READY, gps_fix_type=3.0)
-    with pytest.raises(ValueError, match="time must be an int"):
+    with refused("time must be an int"):
         Arming().arm(READY, Mode.GUIDED, now_us=1.5)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="No such mode 8"):
         Arming().arm(READY, 8, 0)

@@ -176,8 +176,8 @@ def test_bad_step_input_raises(speeds: tuple, rho: float, dt: float, word: str) 
         ({"cell_ocv_table": ((0.1, 3.3), (1.0, 4.2))}, "cell_ocv_table"),
     ],
 )
-def test_bad_params_raise(kwargs: dict, word: str) -> None:
-    with pytest.raises(ValueError, match=word):
+def test_bad_params_raise(kwargs: dict, word: str, refused) -> None:
+    with refused(word):
         BatteryParams(**kwargs)
 
 

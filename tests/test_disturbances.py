@@ -79,12 +79,12 @@ def test_parse_impulse_errors(text: str, match: str) -> None:
         parse_impulse(text)
 
 
-def test_bad_impulse_and_time() -> None:
+def test_bad_impulse_and_time(refused) -> None:
     with pytest.raises(ValueError, match="duration -1"):
         Impulse(0.0, -1.0)
     with pytest.raises(ValueError, match="force"):
         Impulse(0.0, 1.0, (0.0, math.nan, 0.0))
-    with pytest.raises(ValueError, match="torque"):
+    with refused("torque"):
         Impulse(0.0, 1.0, (0.0, 0.0, 0.0), (1.0, 2.0))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="time nan"):
         DisturbanceSchedule([Impulse(0.0, 1.0)]).at(math.nan)

@@ -68,7 +68,7 @@ def test_rotational_damping() -> None:
     assert custom.torque_body((1.0, 1.0, 1.0)) == (-0.0, -0.0, -0.0)
 
 
-def test_bad_input() -> None:
+def test_bad_input(refused) -> None:
     drag = BodyDrag()
     with pytest.raises(ValueError, match="air velocity"):
         drag.force_body((1.0, math.nan, 0.0), 1.2)
@@ -80,5 +80,5 @@ def test_bad_input() -> None:
         drag.torque_body((math.inf, 0.0, 0.0))
     with pytest.raises(ValueError, match="cd_area_m2"):
         DragParams(cd_area_m2=(0.04, -0.1, 0.08))
-    with pytest.raises(ValueError, match="rotational_damping_nms"):
+    with refused("rotational_damping_nms"):
         DragParams(rotational_damping_nms=(0.1, 0.1))  # type: ignore[arg-type]

@@ -156,8 +156,8 @@ def test_parse_home_errors(text: str, message: str) -> None:
         parse_home(text)
 
 
-def test_parse_home_rejects_non_text() -> None:
-    with pytest.raises(ValueError, match="text"):
+def test_parse_home_rejects_non_text(refused) -> None:
+    with refused("text"):
         parse_home(None)  # type: ignore[arg-type]
 
 

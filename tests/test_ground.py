@@ -231,9 +231,9 @@ def test_invariants(z: float, v: tuple, euler: tuple, omega: tuple, thrust: floa
         (((0.0, 0.0, -1.0), (0.0, 0.0, 0.0, 0.0)), "3-vectors"),
     ],
 )
-def test_bad_state_raises(args: tuple, word: str) -> None:
+def test_bad_state_raises(args: tuple, word: str, refused) -> None:
     ground = GroundContact(GroundParams(), PAPER)
-    with pytest.raises(ValueError, match=word):
+    with refused(word):
         ground.resolve(*args, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, M, G, DT)
 
 

@@ -59,14 +59,14 @@ def test_slow_loop_skips_and_counts_overruns() -> None:
     assert stats.next_due_us == 101_000
 
 
-def test_scheduler_rejects_bad_tasks() -> None:
+def test_scheduler_rejects_bad_tasks(refused) -> None:
     sched = Scheduler(SimClock())
     sched.add_task("a", 10, lambda: None)
     with pytest.raises(ValueError, match="already registered"):
         sched.add_task("a", 10, lambda: None)
     with pytest.raises(ValueError, match="positive int"):
         sched.add_task("b", 0, lambda: None)
-    with pytest.raises(ValueError, match="positive int"):
+    with refused("positive int"):
         sched.add_task("c", 1.5, lambda: None)  # type: ignore[arg-type]
 
 

@@ -226,7 +226,7 @@ def test_invalid_field_values_are_refused() -> None:
         codec.decode_actuators(codec.encode_sensors(typical_frame()))
 
 
-def test_unencodable_frames_raise_value_error_naming_the_problem() -> None:
+def test_unencodable_frames_raise_value_error_naming_the_problem(refused) -> None:
     with pytest.raises(ValueError, match="frame counter -1"):
         codec.encode_actuators(ActuatorFrame(-1, (0.0, 0.0, 0.0, 0.0), True))
     too_many = SensorFrame(1, 0, (typical_frame().imu[0],) * 256)
@@ -234,7 +234,7 @@ def test_unencodable_frames_raise_value_error_naming_the_problem() -> None:
         codec.encode_sensors(too_many)
     with pytest.raises(ValueError, match="SENSORS frame 1"):
         codec.encode_sensors(SensorFrame(1, 2**63, ()))
-    with pytest.raises(ValueError, match="3 motor commands"):
+    with refused("3 motor commands"):
         codec.encode_actuators(ActuatorFrame(1, (0.0, 0.0, 0.0), True))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="HELLO"):
         codec.encode_hello(codec.Hello(-1, 0, 1000, 2000, 0.0, 0.0, 0.0, 0.0, 1))
@@ -307,6 +307,6 @@ def test_the_link_pulls_in_nothing_of_the_physics() -> None:
             " or m == 'numpy'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
-    assert out.strip() == str(["sitl", "sitl.link", "sitl.link.codec", "sitl.link.inprocess",
-                               "sitl.link.serving", "sitl.link.shm", "sitl.link.udp",
-                               "sitl.link.waiting", "sitl.samples"])
+    assert out.strip() == str(["sitl", "sitl.compiled", "sitl.link", "sitl.link.codec",
+                               "sitl.link.inprocess", "sitl.link.serving", "sitl.link.shm",
+                               "sitl.link.udp", "sitl.link.waiting", "sitl.samples"])

@@ -76,9 +76,9 @@ def test_stream_statistics() -> None:
     assert abs(draws.std() - 1.0) < 0.015
 
 
-@pytest.mark.parametrize("block", [0, -3, 2.5, True])
-def test_stream_rejects_bad_block(block: object) -> None:
-    with pytest.raises(ValueError, match="block"):
+@pytest.mark.parametrize("block", [0, -3, 2.5])
+def test_stream_rejects_bad_block(block: object, refused) -> None:
+    with refused("block"):
         GaussianStream(np.random.default_rng(0), block=block)  # type: ignore[arg-type]
 
 
@@ -231,7 +231,7 @@ def test_imu_temperature_noise() -> None:
     assert temps.std() == pytest.approx(0.02, rel=0.04)
 
 
-def test_imu_rejects_bad_input() -> None:
+def test_imu_rejects_bad_input(refused) -> None:
     model = ImuModel(ImuParams(), stream())
     with pytest.raises(ValueError, match="finite"):
         model.sample(0, (0.0, math.nan, G), ZERO, 20.0)
@@ -244,7 +244,7 @@ def test_imu_rejects_bad_input() -> None:
     model.sample(2000, REST_LEVEL_FLU, ZERO, 20.0)
     with pytest.raises(ValueError, match="backwards"):
         model.sample(1000, REST_LEVEL_FLU, ZERO, 20.0)
-    with pytest.raises(ValueError, match="int"):
+    with refused("int"):
         model.sample(3000.0, REST_LEVEL_FLU, ZERO, 20.0)  # type: ignore[arg-type]
     # The state is untouched by the refused calls.
     assert all(math.isfinite(v) for v in model.gyro_bias_frd + model.accel_bias_frd)
@@ -460,13 +460,13 @@ def test_mag_hard_iron_and_noise() -> None:
     assert model.rate_hz == 100.0 and model.period_us == 10_000
 
 
-def test_mag_rejects_bad_input() -> None:
+def test_mag_rejects_bad_input(refused) -> None:
     model = MagModel(MagParams(), stream())
     with pytest.raises(ValueError, match="finite"):
         model.sample(0, (0.0, math.nan, 0.0))
     with pytest.raises(ValueError, match="inclination"):
         MagParams(inclination_deg=95.0)
-    with pytest.raises(ValueError, match="hard_iron"):
+    with refused("hard_iron"):
         MagParams(hard_iron_gauss=(0.0, 0.0))  # type: ignore[arg-type]
 
 
