@@ -6,8 +6,8 @@ compiles the modules named in ``HOT_MODULES`` with mypyc into C extensions under
 manifest with the SHA-256 of every source it compiled. When ``sitl``, ``firmware_emul`` or
 ``gcs_tools`` is imported, ``activate()`` puts an import finder in front of the normal ones
 that loads those modules from the build, but only if every compiled source is still the one in
-the manifest: one edited ``.py`` makes the whole run interpreted (with one line saying so) until
-the next build, so stale code never runs. ``HORNET_PURE=1`` runs the interpreted sources even
+the manifest: one edited ``.py`` makes the whole run interpreted until the next build, so stale
+code never runs (``--version`` and the READY line say which build runs, and why). ``HORNET_PURE=1`` runs the interpreted sources even
 when a current build exists.
 
 mypyc compiles the modules as one group: a compiled module calls the functions and classes of
@@ -161,7 +161,7 @@ def activate(root: Path = SOURCE_ROOT, modules: Sequence[str] = HOT_MODULES,
     """Load the hot modules from a current build if there is one; return "compiled" or "pure".
 
     Called once, when the first of the packages is imported (before any hot module is). A
-    stale build is never used: the reason is printed once on stderr.
+    stale build is never used; ``describe()`` says why the run is pure.
     """
     if _state:
         return _state["build"]
@@ -177,10 +177,9 @@ def activate(root: Path = SOURCE_ROOT, modules: Sequence[str] = HOT_MODULES,
         stale = stale_sources(manifest, modules, root)
         files = manifest.get("files")
         if stale:
-            reason = f"build older than {stale[0].replace('.', '/')}.py"
-            print(f"hornet: the compiled build is older than {stale[0].replace('.', '/')}.py"
-                  f"{f' and {len(stale) - 1} more' if len(stale) > 1 else ''}: running the "
-                  "interpreted sources (make build compiles them again)", file=sys.stderr)
+            more = f" and {len(stale) - 1} more" if len(stale) > 1 else ""
+            reason = (f"the build is older than {stale[0].replace('.', '/')}.py{more}; "
+                      "make build compiles it again")
         elif not isinstance(files, dict):
             reason = "the build's manifest lists no files"
         else:

@@ -85,8 +85,9 @@ def test_an_edited_source_runs_interpreted_until_it_is_compiled_again(tmp_path: 
     after = run(["-c", PROBE], pure=False, cwd=tmp_path, pythonpath=tmp_path)
     mode, edited, file = after.stdout.split()
     assert (mode, edited, Path(file)) == ("pure", "True", world)
-    assert "older than sitl/world.py" in after.stderr  # said once, in one line
-    assert len(after.stderr.strip().splitlines()) == 1
+    assert after.stderr == ""  # the outputs of the commands stay as they are
+    version = run(["-m", "sitl", "--version"], pure=False, cwd=tmp_path, pythonpath=tmp_path)
+    assert "pure (the build is older than sitl/world.py;" in version.stdout
 
 
 def test_pure_env_runs_the_sources_even_with_a_build() -> None:
