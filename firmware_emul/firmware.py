@@ -23,8 +23,13 @@ import math
 from collections.abc import Mapping
 
 from firmware_emul.control.airframe import Airframe
-from firmware_emul.control.altitude import AltitudeController, AltitudeGains
-from firmware_emul.control.attitude import AttitudeController, AttitudeGains, AttitudeTarget
+from firmware_emul.control.altitude import AltitudeController, AltitudeGains, ThrustDemand
+from firmware_emul.control.attitude import (
+    AttitudeController,
+    AttitudeGains,
+    AttitudeTarget,
+    TorqueDemand,
+)
 from firmware_emul.control.gains import from_ardupilot
 from firmware_emul.control.mixer import Mixer, MixerGains
 from firmware_emul.control.position import PositionController, PositionGains
@@ -39,8 +44,16 @@ from firmware_emul.flight import (
     NavLimits,
     NavState,
     PilotInput,
+    Setpoint,
 )
 from firmware_emul.hal.board import Board, BoardConfig
+from firmware_emul.logger.onboard import (
+    ERR_FLIGHT_MODE,
+    EV_LAND_COMPLETE,
+    EV_NOT_LANDED,
+    OnboardLogger,
+)
+from firmware_emul.logger.storage import LogStorage
 from firmware_emul.vehicle.arming import Arming, ArmingConfig, PrearmInputs
 from firmware_emul.vehicle.failsafe import (
     BatteryFailsafe,
@@ -78,6 +91,8 @@ CLIMB_RATE_MODES = (Mode.STABILIZE, Mode.ALT_HOLD, Mode.LOITER, Mode.GUIDED_NOGP
 
 #: Parameters only the MAVLink layer reads (stream rates): changing one rebuilds nothing here.
 MAVLINK_ONLY_PREFIXES = ("SR0_", "SR1_", "SR2_")
+#: Parameters only the onboard logger reads: changing one rebuilds nothing here.
+LOGGER_ONLY_PREFIXES = ("LOG_",)
 #: Parameters of the airframe, controllers and mixer: changing one rebuilds them.
 CONTROLLER_PREFIXES = ("ATC_", "PAP_", "PSC_", "FRAME_", "MOT_SPIN_MIN", "MOT_SPIN_MAX",
                        "PILOT_SPEED", "PILOT_ACCEL", "ANGLE_MAX", "WPNAV_SPEED")
@@ -121,15 +136,17 @@ class Firmware:
         params: the parameter store (default: every parameter at its default).
         board: board build options (e.g. a chip left off, to see a failed probe).
         sysid: MAVLink system id (overrides SYSID_THISMAV when given).
+        logs: the onboard DataFlash log directory (None: no onboard log).
     """
 
     def __init__(self, params: ParamStore | None = None, board: BoardConfig | None = None,
-                 sysid: int | None = None) -> None:
+                 sysid: int | None = None, logs: LogStorage | None = None) -> None:
         self.params = params if params is not None else default_store()
         if sysid is not None:
             self.params.set("SYSID_THISMAV", sysid)
         self.board_config = board or BoardConfig()
         self.params.on_change("", self._param_changed)
+        self.logger = OnboardLogger(logs, self.params) if logs is not None else None
         self._boot()
 
     # -- boot and parameters -----------------------------------------------------------------
@@ -157,11 +174,16 @@ class Firmware:
         self.fast_period_us = round(1e6 / self.params.as_float("SCHED_LOOP_RATE"))
         self.nav: Navigator | None = None
         self._apply_params()
+        self.nav.item_started = self._mission_item_started
         self._texts: list[tuple[int, str]] = []
         self.motors: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         self.limits = (False, False, False)
         self.thrust_limited = False
         self.thrust_demand = 0.0
+        # the last tick's demands (the onboard log reads them)
+        self.setpoint = Setpoint(0.0, 0.0, 0.0)
+        self.thrust_target = ThrustDemand(0.0, 0.0, 0.0)
+        self.torque = TorqueDemand(0.0, 0.0, 0.0, (0.0, 0.0, 0.0))
         self._touchdown_s = 0.0
         self._position_lost = False
         self.last_sensor_us: int | None = None
@@ -187,6 +209,13 @@ class Firmware:
         for name, result in self.probe_results.items():
             if not result.ok and name != "GPS":  # the GPS is found by its data, later
                 self._text(MAV_SEVERITY_CRITICAL, f"{name}: probe failed: {result.reason}")
+        if self.logger is not None:
+            self.logger.boot(self)
+
+    def close(self) -> None:
+        """The firmware stops: the onboard log reaches its file."""
+        if self.logger is not None:
+            self.logger.close()
 
     def _ahrs_gains(self) -> AttitudeFilterGains:
         p = self.params
@@ -277,7 +306,7 @@ class Firmware:
         rebuilt (their integrators start afresh) only for their own gains and limits; the
         stream rates (SRn_*) belong to the MAVLink layer; SCHED_LOOP_RATE takes effect at the
         next boot, as on a real board."""
-        if name.startswith(MAVLINK_ONLY_PREFIXES):
+        if name.startswith(MAVLINK_ONLY_PREFIXES) or name.startswith(LOGGER_ONLY_PREFIXES):
             return
         if name.startswith(CONTROLLER_PREFIXES):
             self._build_controllers()
@@ -364,16 +393,21 @@ class Firmware:
             self.nav.warnings.clear()
         dt = self.fast_period_us * 1e-6
         accel_up = -att.accel_ned[2]
+        self.setpoint = sp
         if sp.thrust is not None:
             thrust = sp.thrust
-        elif sp.altitude is not None:
-            thrust = self.altitude_ctl.update(sp.altitude, alt_est.altitude, alt_est.climb_rate,
-                                              accel_up, att.roll, att.pitch, dt,
-                                              self.thrust_limited, sp.climb or 0.0).thrust
         else:
-            thrust = self.altitude_ctl.update_climb(sp.climb or 0.0, alt_est.climb_rate,
-                                                    accel_up, att.roll, att.pitch, dt,
-                                                    self.thrust_limited).thrust
+            if sp.altitude is not None:
+                demand = self.altitude_ctl.update(sp.altitude, alt_est.altitude,
+                                                  alt_est.climb_rate, accel_up, att.roll,
+                                                  att.pitch, dt, self.thrust_limited,
+                                                  sp.climb or 0.0)
+            else:
+                demand = self.altitude_ctl.update_climb(sp.climb or 0.0, alt_est.climb_rate,
+                                                        accel_up, att.roll, att.pitch, dt,
+                                                        self.thrust_limited)
+            self.thrust_target = demand
+            thrust = demand.thrust
         if self._touching_down(sp, alt_est.climb_rate, dt):
             # Descending on command but no longer moving: the ground. Spool the thrust down
             # (within TOUCHDOWN_SPOOL_S) so the land detector sees a low throttle, and let the
@@ -386,6 +420,7 @@ class Firmware:
         else:
             torque = self.attitude_ctl.update(
                 AttitudeTarget(sp.roll, sp.pitch, sp.yaw, sp.yaw_rate), att, dt, self.limits)
+        self.torque = torque
         out = self.mixer.mix(thrust, torque.tx, torque.ty, torque.tz)
         self.limits = out.limit_rpy
         self.thrust_limited = out.limit_thrust_up or out.limit_thrust_down
@@ -421,6 +456,8 @@ class Firmware:
         )
         was_landed = self.landed
         self.landed = status.landed
+        if self.logger is not None and self.landed != was_landed and self.arming.armed:
+            self.logger.event(EV_LAND_COMPLETE if self.landed else EV_NOT_LANDED)
         if status.disarm and self.arming.armed:
             self._disarm(f"Disarming: {status.disarm_reason}")
         elif self.landed and not was_landed:
@@ -494,6 +531,8 @@ class Firmware:
                              "Failsafe: pilot input lost; LAND", MAV_SEVERITY_CRITICAL)
 
     def _failsafe_event(self, event: FailsafeEvent) -> None:
+        if self.logger is not None:
+            self.logger.failsafe(event.source, event.triggered)
         self._text(event.severity, event.message)
         if event.action == FailsafeAction.DISARM:
             self._disarm("Disarming: failsafe", force=True)
@@ -503,6 +542,8 @@ class Firmware:
     # -- estimates ----------------------------------------------------------------------------
 
     def _gps_fix(self, fix) -> None:
+        if self.logger is not None:
+            self.logger.gps_fix(fix)
         if fix.fix_type < 3:
             return
         if self.origin is None:
@@ -589,6 +630,12 @@ class Firmware:
 
     def _text(self, severity: int, text: str) -> None:
         self._texts.append((severity, text))
+        if self.logger is not None:
+            self.logger.message(text)
+
+    def _mission_item_started(self, item: MissionItem) -> None:
+        if self.logger is not None:
+            self.logger.command_started(item, len(self.missions[0]))
 
     def statustexts(self) -> list[tuple[int, str]]:
         texts, self._texts = self._texts, []
@@ -628,6 +675,8 @@ class Firmware:
         self._set_home_here(baro_zero=True)
         self.landed = True
         self.nav.enter(self.modes.mode, self.nav_state())
+        if self.logger is not None:
+            self.logger.armed()
         self._text(MAV_SEVERITY_INFO, "Arming motors")
         return ACCEPTED
 
@@ -639,6 +688,8 @@ class Firmware:
         self.motors = (0.0, 0.0, 0.0, 0.0)
         self.landed = True
         self._text(MAV_SEVERITY_INFO, text)
+        if self.logger is not None:
+            self.logger.disarmed()
         return ACCEPTED
 
     def disarm(self, force: bool = False) -> CommandOutcome:
@@ -651,8 +702,12 @@ class Firmware:
         ok, refusal = self.modes.request(mode, reason, self.position_valid, self.now_us,
                                          ignore_checks)
         if not ok:
+            if self.logger is not None:
+                self.logger.error(ERR_FLIGHT_MODE, int(mode) & 0xFF)
             self._text(MAV_SEVERITY_WARNING, refusal)
             return CommandOutcome(Result.FAILED, refusal)
+        if self.modes.mode != previous and self.logger is not None:
+            self.logger.mode_changed(int(self.modes.mode), reason)
         if self.modes.mode != previous or mode == Mode.AUTO:
             if self.modes.mode == Mode.AUTO:
                 self.nav.mission = list(self.missions[0])

@@ -13,10 +13,11 @@ relative to home (the barometer is zeroed at arming), all in SI units.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import NamedTuple
 
-from firmware_emul.control.position import PositionController
+from firmware_emul.control.position import LeanTarget, PositionController
 from firmware_emul.estimation.position import local_tangent_plane
 from firmware_emul.vehicle.modes import Mode
 from firmware_emul.vehicle_api import MissionItem
@@ -117,6 +118,10 @@ class NavLimits:
     rtl_loiter_s: float
 
 
+NO_LEAN = LeanTarget(0.0, 0.0, (0.0, 0.0), (0.0, 0.0), False)
+"""The position loop at rest: level, no velocity or acceleration target."""
+
+
 class Navigator:
     """The flight-mode logic (see the module docstring). One per vehicle."""
 
@@ -137,6 +142,7 @@ class Navigator:
         self.home_ne = (0.0, 0.0)
         self.speed = self.limits.wpnav_speed
         self.lean = (0.0, 0.0)
+        self.lean_target = NO_LEAN  # the position loop's last output (for the onboard log)
         self.mission: list[MissionItem] = []
         self.mission_index = 0
         self.mission_done = False
@@ -147,6 +153,8 @@ class Navigator:
         self.landing = False
         self.taking_off = False
         self.origin_latlon: tuple[float, float] | None = None
+        #: called with each mission item the vehicle starts (the onboard log's CMD)
+        self.item_started: Callable[[MissionItem], None] | None = None
 
     # -- targets given by commands -----------------------------------------------------------
 
@@ -234,6 +242,7 @@ class Navigator:
         While attitude targets fly the vehicle the loop rests (no integrator wind-up)."""
         if not nav.position_valid or self.attitude_target_active(nav.t_us):
             self.lean = (0.0, 0.0)
+            self.lean_target = NO_LEAN
             self.pos_ctl.reset()
             return
         pos = (nav.north, nav.east)
@@ -256,6 +265,7 @@ class Navigator:
         else:
             lean = self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt)
         self.lean = (lean.roll, lean.pitch)
+        self.lean_target = lean
 
     def setpoint(self, mode: Mode, nav: NavState, pilot: PilotInput) -> Setpoint:
         """The fast loop's demand for the current mode."""
@@ -466,6 +476,8 @@ class Navigator:
             if item.command == DO_CHANGE_SPEED:
                 if item.param2 > 0.0:
                     self.set_speed(item.param2)
+                if self.item_started is not None:
+                    self.item_started(item)
                 self.mission_index += 1
                 continue
             if item.command in (NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND, NAV_TAKEOFF):
@@ -476,6 +488,8 @@ class Navigator:
                     self.mission_index += 1
                     continue
             break
+        if self.item_started is not None:
+            self.item_started(item)
         self.loiter_until_us = None
         self.landing = False
         if item.command == NAV_TAKEOFF:

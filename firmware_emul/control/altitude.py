@@ -78,6 +78,11 @@ class AltitudeController:
         """Clear the acceleration integrator and filter."""
         self._accz.reset()
 
+    @property
+    def accel_pid(self) -> Pid:
+        """The vertical-acceleration PID (for the onboard log)."""
+        return self._accz
+
     def update(self, altitude_target: float, altitude: float, climb_rate: float,
                accel_up: float, roll: float, pitch: float, dt: float,
                limit: bool = False, climb_ff: float = 0.0) -> ThrustDemand:

@@ -159,6 +159,12 @@ class AttitudeController:
         for pid in self._rate_pids + self._angle_pids:
             pid.reset()
 
+    @property
+    def active_pids(self) -> tuple[Pid, Pid, Pid]:
+        """The PIDs in use (roll, pitch, yaw): the cascade's rate PIDs, or the paper
+        structure's angle PIDs (for the onboard log)."""
+        return self._angle_pids if self.gains.structure == "paper" else self._rate_pids
+
     def update(
         self,
         target: AttitudeTarget,

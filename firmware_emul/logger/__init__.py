@@ -1,0 +1,1 @@
+"""The onboard DataFlash log: ArduPilot's binary format, numbered files, what is logged when."""

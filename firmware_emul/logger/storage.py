@@ -1,0 +1,146 @@
+"""The onboard log directory, as ArduPilot's file backend keeps it (AP_Logger_File).
+
+Files ``NNNNNNNN.BIN`` (eight digits) numbered from 1; ``LASTLOG.TXT`` holds the number of the
+newest. A new log takes the next number. A GCS sees the logs as list entries 1..N, oldest
+first (LOG_ENTRY.id), as ArduPilot numbers them for MAVLink.
+
+Writes are buffered in memory and reach the file when the buffer passes ``FLUSH_BYTES``, and
+at every ``flush()`` (disarming, a GCS listing the logs, closing).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import BinaryIO
+
+LASTLOG = "LASTLOG.TXT"
+LOG_NAME = re.compile(r"^(\d{8})\.BIN$")
+MAX_LOG_NUMBER = 99_999_999
+FLUSH_BYTES = 64 * 1024
+"""Buffered bytes that trigger a write to the file."""
+
+
+def log_file_name(number: int) -> str:
+    """``00000007.BIN`` for log 7."""
+    return f"{number:08d}.BIN"
+
+
+@dataclass(frozen=True, slots=True)
+class LogEntry:
+    """One log as a GCS sees it: list entry ``id`` (1..N, oldest first), the file's log
+    number and path, and its size [bytes]."""
+
+    id: int
+    number: int
+    path: Path
+    size: int
+
+
+class LogFile:
+    """An open log being written: ``write`` buffers, ``flush`` appends the buffer to the
+    file."""
+
+    def __init__(self, number: int, path: Path) -> None:
+        self.number = number
+        self.path = path
+        self._file: BinaryIO = open(path, "wb")  # noqa: SIM115 - closed by close()
+        self._buffer = bytearray()
+        self.bytes_written = 0
+
+    def write(self, data: bytes) -> None:
+        self._buffer += data
+        self.bytes_written += len(data)
+        if len(self._buffer) >= FLUSH_BYTES:
+            self.flush()
+
+    def flush(self) -> None:
+        if self._buffer and not self._file.closed:
+            self._file.write(self._buffer)
+            self._file.flush()
+            self._buffer.clear()
+
+    def close(self) -> None:
+        self.flush()
+        if not self._file.closed:
+            self._file.close()
+
+
+class LogStorage:
+    """The log directory (created when the first log starts).
+
+    Args:
+        directory: where the logs go (ArduPilot SITL: ``logs`` in the working directory)
+    """
+
+    def __init__(self, directory: str | os.PathLike[str]) -> None:
+        self.directory = Path(directory)
+        self.current: LogFile | None = None
+
+    def last_number(self) -> int:
+        """The number in LASTLOG.TXT, else the newest file's, else 0."""
+        try:
+            text = (self.directory / LASTLOG).read_text().strip()
+            if text.isdigit():
+                return int(text)
+        except OSError:
+            pass
+        numbers = [e.number for e in self.entries()]
+        return max(numbers, default=0)
+
+    def start(self) -> LogFile:
+        """Close any open log and open the next number (LASTLOG.TXT updated)."""
+        self.stop()
+        self.directory.mkdir(parents=True, exist_ok=True)
+        number = self.last_number() % MAX_LOG_NUMBER + 1
+        (self.directory / LASTLOG).write_text(f"{number}\r\n")
+        self.current = LogFile(number, self.directory / log_file_name(number))
+        return self.current
+
+    def stop(self) -> None:
+        """Close the open log, if any."""
+        if self.current is not None:
+            self.current.close()
+            self.current = None
+
+    def flush(self) -> None:
+        if self.current is not None:
+            self.current.flush()
+
+    def entries(self) -> list[LogEntry]:
+        """Every log file, oldest (lowest number) first, as list entries 1..N (the open log
+        flushed first, so its size is what a download gets)."""
+        self.flush()
+        try:
+            names = os.listdir(self.directory)
+        except OSError:
+            return []
+        numbers = sorted(int(m.group(1)) for m in map(LOG_NAME.match, names) if m)
+        out: list[LogEntry] = []
+        for number in numbers:
+            path = self.directory / log_file_name(number)
+            try:
+                size = path.stat().st_size
+            except OSError:
+                continue
+            out.append(LogEntry(len(out) + 1, number, path, size))
+        return out
+
+    def read(self, entry: LogEntry, offset: int, count: int) -> bytes:
+        """Up to ``count`` bytes of the log from ``offset`` (fewer at its end)."""
+        self.flush()
+        with open(entry.path, "rb") as handle:
+            handle.seek(offset)
+            return handle.read(count)
+
+    def erase_all(self) -> int:
+        """Close the open log and delete every log and LASTLOG.TXT; returns how many logs
+        were deleted."""
+        self.stop()
+        entries = self.entries()
+        for entry in entries:
+            entry.path.unlink(missing_ok=True)
+        (self.directory / LASTLOG).unlink(missing_ok=True)
+        return len(entries)
