@@ -1,7 +1,8 @@
 """The `firmware-emul` command: the flight controller alone, connecting to a physics.
 
     firmware-emul [--instance N] [--link udp|shm] [--physics HOST:PORT] [--params FILE]
-                  [--out udp:HOST:PORT]... [--log DIR] [--signing-key FILE] [--no-default-links]
+                  [--out udp:HOST:PORT]... [--log DIR] [--dataflash-dir DIR]
+                  [--signing-key FILE] [--no-default-links]
 
 Prints `READY sysid=<n> udp=<host:port,...> tcp=<host:port>` once MAVLink is up.
 """
@@ -41,6 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-default-links", action="store_true",
                    help="no UDP 14550/14540+N and TCP 5760+10N links (only --out)")
     p.add_argument("--log", metavar="DIR", help="write DIR/flight.tlog")
+    p.add_argument("--dataflash-dir", default="logs", metavar="DIR",
+                   help="onboard DataFlash logs NNNNNNNN.BIN and LASTLOG.TXT (default: logs "
+                   "in the working directory, as ArduPilot SITL)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file")
     p.add_argument("--connect-timeout", type=float, default=30.0, metavar="S",
                    help="wait this long for a physics [s] (default 30)")
@@ -52,7 +56,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     options = FirmwareOptions(
         instance=args.instance, physics=args.physics, link=args.link, params_file=args.params,
         outs=tuple(args.out), host=args.host, default_links=not args.no_default_links,
-        log_dir=args.log, signing_key_file=args.signing_key,
+        log_dir=args.log, dataflash_dir=args.dataflash_dir, signing_key_file=args.signing_key,
         connect_timeout_s=args.connect_timeout,
     )
     try:

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TextIO
 
 from firmware_emul.firmware import Firmware
+from firmware_emul.logger.storage import LogStorage
 from firmware_emul.mavlink.links import InstanceEndpoints, TcpServerLink, UdpOutLink
 from firmware_emul.mavlink.server import MavlinkServer
 from firmware_emul.mavlink.signing import load_key
@@ -55,6 +56,8 @@ class FirmwareOptions:
         host: address the MAVLink links bind and send to (loopback unless asked).
         default_links: the default UDP outs (14550, 14540 + N) and TCP server (5760 + 10 N).
         log_dir: DIR/flight.tlog of every MAVLink message sent and received.
+        dataflash_dir: the onboard DataFlash logs (NNNNNNNN.BIN, LASTLOG.TXT); relative
+            paths are in the working directory, as ArduPilot SITL's ``logs``.
         signing_key_file: a MAVLink 2 signing key (32 bytes raw or 64 hex digits).
         connect_timeout_s: how long to wait for a physics to answer [s, wall].
         silence_report_s: physics silence after which it is reported [s, wall].
@@ -69,6 +72,7 @@ class FirmwareOptions:
     host: str = "127.0.0.1"
     default_links: bool = True
     log_dir: str | None = None
+    dataflash_dir: str = "logs"
     signing_key_file: str | None = None
     connect_timeout_s: float = 30.0
     silence_report_s: float = 1.0
@@ -143,7 +147,7 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
     if options.params_file:
         params.load(options.params_file)
     endpoints = InstanceEndpoints.for_instance(options.instance, options.host)
-    firmware = Firmware(params, sysid=endpoints.sysid)
+    firmware = Firmware(params, sysid=endpoints.sysid, logs=LogStorage(options.dataflash_dir))
     link = make_link(options)
     server = None
     reason = "firmware stopped"
@@ -158,7 +162,7 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
         key = load_key(options.signing_key_file) if options.signing_key_file else None
         tlog = TlogWriter(Path(options.log_dir)) if options.log_dir else None
         server = MavlinkServer(firmware, params, build_links(options, endpoints), firmware.sysid,
-                               tlog=tlog, signing_key=key)
+                               tlog=tlog, signing_key=key, logs=firmware.logger)
         print(ready_line(firmware.sysid, server.links), file=out, flush=True)
         return _serve(firmware, link, server, options, err)
     except KeyboardInterrupt:
@@ -167,6 +171,7 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
     finally:
         if server is not None:
             server.close()
+        firmware.close()
         link.close(reason)
 
 

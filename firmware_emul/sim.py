@@ -17,6 +17,7 @@ from pathlib import Path
 
 from firmware_emul.firmware import Firmware
 from firmware_emul.hal.board import BoardConfig
+from firmware_emul.logger.storage import LogStorage
 from firmware_emul.mavlink.server import MavlinkServer
 from firmware_emul.mavlink.tlog import TlogWriter
 from firmware_emul.vehicle.params import ParamStore
@@ -34,18 +35,23 @@ class InProcessSim:
         board: the firmware board's options (e.g. a chip left off).
         mavlink_links: MAVLink links (firmware_emul.mavlink.links) to serve, or None.
         log_dir: where flight.tlog goes when MAVLink is served.
+        dataflash_dir: the firmware's onboard log directory (``NNNNNNNN.BIN``,
+            ``LASTLOG.TXT``); None: no onboard log.
     """
 
     def __init__(self, world: WorldConfig | None = None, params: ParamStore | None = None,
                  board: BoardConfig | None = None, mavlink_links: Sequence | None = None,
-                 log_dir: str | Path | None = None) -> None:
+                 log_dir: str | Path | None = None,
+                 dataflash_dir: str | Path | None = None) -> None:
         self.world = World(world or WorldConfig())
-        self.firmware = Firmware(params, board)
+        logs = LogStorage(dataflash_dir) if dataflash_dir is not None else None
+        self.firmware = Firmware(params, board, logs=logs)
         self.server: MavlinkServer | None = None
         if mavlink_links is not None:
             tlog = TlogWriter(log_dir) if log_dir is not None else None
             self.server = MavlinkServer(self.firmware, self.firmware.params, mavlink_links,
-                                        self.firmware.sysid, tlog=tlog)
+                                        self.firmware.sysid, tlog=tlog,
+                                        logs=self.firmware.logger)
         self.loop = Lockstep(self.world, self, self.firmware.fast_period_us)
 
     def handle(self, frame: SensorFrame) -> ActuatorFrame:
@@ -74,6 +80,7 @@ class InProcessSim:
         return False
 
     def close(self) -> None:
-        """Close the MAVLink links and the log."""
+        """Close the MAVLink links and the logs."""
         if self.server is not None:
             self.server.close()
+        self.firmware.close()

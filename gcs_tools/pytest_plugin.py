@@ -103,7 +103,8 @@ def start_vehicle(log_dir: Path, speedup: float | str = 1, seed: int = 0,
     out_path = log_dir / "sitl.out"
     instance = free_instance(first_instance)
     argv = [sys.executable, "-m", "sitl", "--instance", str(instance), "--speedup", str(speedup),
-            "--seed", str(seed), "--log", str(log_dir), *args]
+            "--seed", str(seed), "--log", str(log_dir),
+            "--dataflash-dir", str(log_dir / "logs"), *args]
     with open(out_path, "w") as out:
         process = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT,
                                    stdin=subprocess.DEVNULL)

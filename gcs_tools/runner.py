@@ -264,7 +264,8 @@ class InProcessVehicle:
     Args:
         spec: the scenario's ``[vehicle]`` table.
         log_dir: where ``truth.csv`` (sitl.physics_process's columns and row format, every
-            10 ms) and ``flight.tlog`` go; None writes nothing.
+            10 ms), ``flight.tlog`` and the firmware's onboard DataFlash logs
+            (``logs/NNNNNNNN.BIN``) go; None writes nothing.
         pace: called with the simulated time [s] after every exchange (a SpeedupPacer, or
             None for as fast as possible).
     """
@@ -277,7 +278,8 @@ class InProcessVehicle:
 
         self.link = MemoryLink()
         self.sim = InProcessSim(world=world_config_of(spec), params=param_store_of(spec),
-                                mavlink_links=[self.link], log_dir=log_dir)
+                                mavlink_links=[self.link], log_dir=log_dir,
+                                dataflash_dir=Path(log_dir) / "logs" if log_dir else None)
         self.mav = mavlink2.MAVLink(self.link, srcSystem=GCS_SYSTEM_ID,
                                     srcComponent=GCS_COMPONENT_ID)
         self._parser = mavlink2.MAVLink(None, srcSystem=GCS_SYSTEM_ID,

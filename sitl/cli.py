@@ -278,6 +278,8 @@ def build_vehicle_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", action="append", default=[], metavar="udp:HOST:PORT",
                    help="extra MAVLink UDP target (repeatable)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file")
+    p.add_argument("--dataflash-dir", metavar="DIR",
+                   help="the firmware's onboard DataFlash logs (default: ./logs)")
     return p
 
 
@@ -287,7 +289,7 @@ def _vehicle(argv: Sequence[str]) -> int:
     parser = build_vehicle_parser()
     args = parser.parse_args(argv)
     world_config(args)  # validate here, so a bad value is one line and exit 2
-    passthrough = {"--params", "--out", "--signing-key"}
+    passthrough = {"--params", "--out", "--signing-key", "--dataflash-dir"}
     physics_args: list[str] = []
     firmware_args = ["--instance", str(args.instance)]
     flags = {"--pipeline"}  # the one vehicle option without a value (the physics')

@@ -175,13 +175,16 @@ TICK_US = 2000
 
 class Rig:
     """A server on loopback with one UDP out link pointed at a pymavlink client (``gcs``),
-    driven in simulated time by ``step``/``run``; ``extra_links`` are added after it."""
+    driven in simulated time by ``step``/``run``; ``extra_links`` are added after it;
+    ``dataflash_dir``: an onboard log directory served by the LOG_* protocol."""
 
     def __init__(self, extra_links: tuple = (), signing_key: bytes | None = None,
                  tlog_dir: str | None = None, key_file: str | None = None,
-                 sysid: int = 1) -> None:
+                 sysid: int = 1, dataflash_dir: str | None = None) -> None:
         from pymavlink import mavutil
 
+        from firmware_emul.logger.onboard import OnboardLogger
+        from firmware_emul.logger.storage import LogStorage
         from firmware_emul.mavlink.links import UdpOutLink
         from firmware_emul.mavlink.server import MavlinkServer
         from firmware_emul.mavlink.tlog import TlogWriter
@@ -194,9 +197,11 @@ class Rig:
         self.params = default_store()
         self.link = UdpOutLink(target=("127.0.0.1", port))
         tlog = TlogWriter(tlog_dir) if tlog_dir is not None else None
+        self.logs = (OnboardLogger(LogStorage(dataflash_dir), self.params)
+                     if dataflash_dir is not None else None)
         self.server = MavlinkServer(self.vehicle, self.params, (self.link, *extra_links), sysid,
                                     tlog=tlog, signing_key=signing_key,
-                                    signing_key_file=key_file)
+                                    signing_key_file=key_file, logs=self.logs)
         self.now_us = 0
         self.received: list = []
         self._consumed: set[int] = set()

@@ -357,8 +357,9 @@ def truth_bytes(tmp_path: Path, name: str, pace=None) -> bytes:
     s = parse_scenario(scenario(LIFT, "seed = 11"))
     flight = fly(s, log_dir=tmp_path / name, pace=pace)
     assert flight.ok, flight.results
-    return (tmp_path / name / "truth.csv").read_bytes() + (tmp_path / name / "flight.tlog"
-                                                            ).read_bytes()
+    log = tmp_path / name
+    return ((log / "truth.csv").read_bytes() + (log / "flight.tlog").read_bytes()
+            + (log / "logs" / "00000001.BIN").read_bytes())
 
 
 def test_same_scenario_and_seed_give_the_same_log_bytes_under_jitter_and_load(tmp_path):

@@ -146,13 +146,18 @@ def _message_strategy(name: str):
 
 
 @pytest.fixture(scope="module")
-def fuzz_rig():
-    r = Rig()
+def fuzz_rig(tmp_path_factory):
+    logs = tmp_path_factory.mktemp("fuzz-logs")
+    r = Rig(dataflash_dir=str(logs))
+    log = r.logs.storage.start()  # one 1000-byte log to list, download and erase
+    log.write(bytes(range(250)) * 4)
+    r.logs.storage.stop()
     yield r
     r.close()
 
 
-HANDLED = ["COMMAND_INT", "COMMAND_LONG", "FILE_TRANSFER_PROTOCOL", "HEARTBEAT",
+HANDLED = ["COMMAND_INT", "COMMAND_LONG", "FILE_TRANSFER_PROTOCOL", "HEARTBEAT", "LOG_ERASE",
+           "LOG_REQUEST_DATA", "LOG_REQUEST_END", "LOG_REQUEST_LIST",
            "MANUAL_CONTROL", "MISSION_ACK", "MISSION_CLEAR_ALL", "MISSION_COUNT", "MISSION_ITEM",
            "MISSION_ITEM_INT", "MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_REQUEST_LIST",
            "MISSION_SET_CURRENT", "PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET",

@@ -144,6 +144,10 @@ class UdpOutLink:
         except OSError:
             self.errors += 1
 
+    def queued_bytes(self, peer: Peer) -> int:
+        """Bytes waiting to go to ``peer``: UDP queues nothing (a datagram is sent or lost)."""
+        return 0
+
     def broadcast(self, data: bytes, now_us: int) -> None:
         """Send one frame to the target and to every recently heard peer."""
         self.send_to(self.target, data)
@@ -253,6 +257,11 @@ class TcpServerLink:
             return
         client.outbox += data
         self._flush(peer, client)
+
+    def queued_bytes(self, peer: Peer) -> int:
+        """Bytes waiting in ``peer``'s outbox (a bulk sender keeps this low)."""
+        client = self._clients.get(peer)
+        return len(client.outbox) if client is not None else 0
 
     def broadcast(self, data: bytes, now_us: int) -> None:
         for peer in list(self._clients):

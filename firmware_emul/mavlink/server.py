@@ -3,7 +3,8 @@ the capability module that owns it, and runs each module's periodic work, all on
 firmware's simulated clock (``update(now_us)`` once per firmware tick).
 
 Capability modules (one per part of the protocol, as MAVSDK's plugins): heartbeat (identity),
-streams (telemetry rates), commands, params, missions, ftp, signing. Each module exposes
+streams (telemetry rates), commands, params, missions, ftp, logs (onboard log download),
+signing. Each module exposes
 ``handlers()`` (message type -> handler); the server owns the dispatch table, the links, one
 packer per link (its own sequence numbers) and one parser per peer.
 
@@ -20,11 +21,13 @@ from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from firmware_emul.logger.onboard import OnboardLogger
 from firmware_emul.mavlink.commands import CommandService
 from firmware_emul.mavlink.dialect import OUR_COMPONENT, MAVLink, MAVLinkMessage, new_mavlink
 from firmware_emul.mavlink.ftp import FtpService
 from firmware_emul.mavlink.heartbeat import HeartbeatService
 from firmware_emul.mavlink.links import Link, Peer
+from firmware_emul.mavlink.logs import LogTransferService
 from firmware_emul.mavlink.missions import MissionService
 from firmware_emul.mavlink.params import ParamService
 from firmware_emul.mavlink.signing import SigningService
@@ -75,11 +78,13 @@ class MavlinkServer:
         tlog: optional telemetry log; every frame sent and received is written to it
         signing_key: optional 32-byte MAVLink 2 signing key active from the start
         signing_key_file: where a key provisioned by SETUP_SIGNING is stored (optional)
+        logs: the vehicle's onboard logger, for log download (None: no onboard log)
     """
 
     def __init__(self, vehicle: VehicleApi, params: ParamStore, links: Sequence[Link],
                  sysid: int, tlog: TlogWriter | None = None, signing_key: bytes | None = None,
-                 signing_key_file: str | None = None) -> None:
+                 signing_key_file: str | None = None,
+                 logs: OnboardLogger | None = None) -> None:
         if isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 255:
             raise ValueError(f"sysid must be an integer in 1..255, got {sysid!r}")
         self.vehicle = vehicle
@@ -106,9 +111,10 @@ class MavlinkServer:
         self.param_protocol = ParamService(self)
         self.missions = MissionService(self)
         self.ftp = FtpService(self)
+        self.logs = LogTransferService(self, logs)
         self._handlers: dict[str, Handler] = {}
         for service in (self.signing, self.heartbeat, self.streams, self.commands,
-                        self.param_protocol, self.missions, self.ftp):
+                        self.param_protocol, self.missions, self.ftp, self.logs):
             self._handlers.update(service.handlers())
         if signing_key is not None:
             self.signing.set_key(signing_key)
@@ -130,6 +136,7 @@ class MavlinkServer:
         self.streams.tick(self.now_us)
         self.param_protocol.tick(self.now_us)
         self.missions.tick(self.now_us)
+        self.logs.tick(self.now_us)
         for severity, text in self.vehicle.statustexts():
             self.statustext(severity, text)
 

@@ -122,7 +122,8 @@ def _launch(tmp_dir: Path, instance: int, out_ports: tuple[int, ...], speedup: s
     """Start ``sitl`` on ``instance``; None when it ended before READY (ports taken meanwhile)."""
     log_path = tmp_dir / f"sitl-{instance}.log"
     argv = [sys.executable, "-m", "sitl", "--instance", str(instance), "--speedup", speedup,
-            *(a for p in out_ports for a in ("--out", f"udp:127.0.0.1:{p}")), *extra]
+            *(a for p in out_ports for a in ("--out", f"udp:127.0.0.1:{p}")),
+            "--dataflash-dir", str(tmp_dir / f"logs-{instance}"), *extra]
     with open(log_path, "w") as log:
         process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=log, text=True,
                                    env=dict(os.environ, PYTHONUNBUFFERED="1"))
