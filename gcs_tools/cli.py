@@ -35,9 +35,9 @@ from gcs_tools.connection import (
 )
 from gcs_tools.missionfiles import MissionFileError, read_mission, write_mission
 
-SUBCOMMAND_MODULES: tuple[str, ...] = ("gcs_tools.fly", "gcs_tools.plot")
+SUBCOMMAND_MODULES: tuple[str, ...] = ("gcs_tools.fly", "gcs_tools.plot", "gcs_tools.logs")
 """Modules of other subcommands, each with `register(subparsers)` like this file's
-`register_*`: `gcs fly`, `gcs plot`."""
+`register_*`: `gcs fly`, `gcs plot`, `gcs log`."""
 
 SEVERITY_NAMES = ("EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING", "NOTICE", "INFO",
                   "DEBUG")

@@ -257,6 +257,16 @@ class Telemetry:
 
 
 @dataclass(frozen=True)
+class LogEntry:
+    """One onboard log as LOG_ENTRY lists it: id (1..N, oldest first), size [bytes] and
+    time_utc [s since 1970, 0 = unknown]."""
+
+    id: int
+    size: int
+    time_utc: int
+
+
+@dataclass(frozen=True)
 class ParamValue:
     """One parameter as PARAM_VALUE carries it: value (an int for the integer MAV_PARAM_TYPEs,
     which ArduPilot sends C-cast to float), MAV_PARAM_TYPE, index."""
@@ -738,6 +748,93 @@ class Vehicle:
                 raise CommandRefused("mission clear", mission_result_name(ack.type))
             return
         raise VehicleTimeout(f"no MISSION_ACK for the mission clear after {self.retries} tries")
+
+    # ------------------------------------------------------------------ onboard logs
+
+    def log_list(self, gap_timeout: float = 1.0) -> list[LogEntry]:
+        """The vehicle's onboard logs (LOG_REQUEST_LIST, one LOG_ENTRY each), oldest first;
+        re-asked `retries` times when the list stays incomplete."""
+        entries: dict[int, LogEntry] = {}
+        total: int | None = None
+        for _ in range(self.retries):
+            self.master.mav.log_request_list_send(self.target_system, self.target_component,
+                                                  0, 0xFFFF)
+            heard = time.monotonic()
+            while (wait := heard + gap_timeout - time.monotonic()) > 0:
+                msg = self.recv(wait)
+                if msg is None or not self._from_vehicle(msg, "LOG_ENTRY"):
+                    continue
+                heard = time.monotonic()
+                total = msg.num_logs
+                if msg.id > 0:
+                    entries[msg.id] = LogEntry(msg.id, msg.size, msg.time_utc)
+                if len(entries) >= total:
+                    return [entries[k] for k in sorted(entries)]
+        if total is None:
+            raise VehicleTimeout(f"no LOG_ENTRY after {self.retries} LOG_REQUEST_LISTs")
+        raise VehicleTimeout(f"got {len(entries)} of {total} LOG_ENTRYs")
+
+    def log_download(self, log_id: int, progress: ProgressCallback | None = None,
+                     gap_timeout: float = 1.0) -> bytes:
+        """The bytes of onboard log `log_id`: LOG_REQUEST_DATA for the whole log, then for
+        every piece still missing (LOG_DATA lost on the way) until complete, then
+        LOG_REQUEST_END. `GcsError` for an id the vehicle does not list."""
+        sizes = {e.id: e.size for e in self.log_list()}
+        if log_id not in sizes:
+            raise GcsError(f"no log {log_id} on the vehicle (it has "
+                           f"{', '.join(map(str, sizes)) or 'none'})")
+        size = sizes[log_id]
+        pieces: dict[int, bytes] = {}
+        requests = [(0, size)]
+        stalls = 0
+        while requests:
+            for ofs, count in requests:
+                self.master.mav.log_request_data_send(self.target_system,
+                                                      self.target_component, log_id, ofs, count)
+            got_any = False
+            heard = time.monotonic()
+            while (wait := heard + gap_timeout - time.monotonic()) > 0:
+                msg = self.recv(wait)
+                if msg is None or not (self._from_vehicle(msg, "LOG_DATA") and msg.id == log_id):
+                    continue
+                heard = time.monotonic()
+                got_any = True
+                if msg.count and msg.ofs < size:
+                    pieces[msg.ofs] = bytes(msg.data[:msg.count])
+                if progress is not None:
+                    progress(sum(len(p) for p in pieces.values()), size)
+                if not _missing(pieces, size):
+                    break
+            requests = _missing(pieces, size)
+            stalls = 0 if got_any else stalls + 1
+            if requests and stalls >= self.retries:
+                self.master.mav.log_request_end_send(self.target_system, self.target_component)
+                raise VehicleTimeout(f"log {log_id}: no LOG_DATA for {requests[0][1]} bytes "
+                                     f"at offset {requests[0][0]} after {self.retries} tries")
+        self.master.mav.log_request_end_send(self.target_system, self.target_component)
+        data = b"".join(pieces[o] for o in sorted(pieces))
+        return data[:size]
+
+    def log_erase(self) -> None:
+        """LOG_ERASE, then check that the vehicle lists no log (`GcsError` otherwise)."""
+        self.master.mav.log_erase_send(self.target_system, self.target_component)
+        self.pump(0.2)
+        left = self.log_list()
+        if left:
+            raise GcsError(f"log erase: the vehicle still lists {len(left)} log(s)")
+
+
+def _missing(pieces: dict[int, bytes], size: int) -> list[tuple[int, int]]:
+    """The (offset, count) ranges of [0, size) that ``pieces`` (offset -> bytes) lack."""
+    gaps: list[tuple[int, int]] = []
+    at = 0
+    for ofs in sorted(pieces):
+        if ofs > at:
+            gaps.append((at, ofs - at))
+        at = max(at, ofs + len(pieces[ofs]))
+    if at < size:
+        gaps.append((at, size - at))
+    return gaps
 
 
 def _check_finite(**values: float) -> None:
