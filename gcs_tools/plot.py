@@ -1,4 +1,5 @@
-"""`gcs plot LOG_DIR [LOG_DIR2] [--paper] -o FILE.png`: pictures of a flight's truth.csv.
+"""`gcs plot LOG [LOG2] [--paper] -o FILE.png`: pictures of a flight's truth.csv or of the
+vehicle's onboard DataFlash log (a ``.BIN``).
 
 One run: the Euler angles (the paper's figs 5-7), the rotor speeds in the pairs 2-4 and 1-3
 (figs 8 and 9) and the altitude. Two runs: the comparison of figs 10-12, each Euler angle of
@@ -10,6 +11,12 @@ Euler angles phi, theta, psi of BF = FLU w.r.t. EF = NWU [rad], z up [m], rotor 
 w.r.t. NED, degrees: pitch = -theta, yaw = -psi, sitl.frames); ``--paper`` draws the paper's
 own phi, theta, psi in radians, as its figures do. matplotlib is an optional extra
 (``pip install hornet-sitl[plot]``).
+
+A ``.BIN`` (the firmware's onboard log, `gcs log download`, `gcs fly --log DIR`'s
+``DIR/logs``) gives what the vehicle knew rather than the truth: the estimated attitude (ATT,
+converted to the paper's frames), the estimated altitude above home (CTUN.Alt) and the
+commanded rotor speeds (RCOU PWM -> FRAME_WMAX * (PWM - 1000) / 1000, FRAME_WMAX from the
+log's PARM), one row per CTUN record (10 Hz).
 """
 
 from __future__ import annotations
@@ -76,6 +83,60 @@ def read_truth(path: str | Path, label: str | None = None,
                                             if window else ""))
     c = [tuple(col) for col in columns]
     return TruthLog(label or p.parent.name, c[0], c[1], (c[2], c[3], c[4]), tuple(c[5:9]))
+
+
+def read_dataflash(path: str | Path, label: str | None = None,
+                   window: tuple[float, float] | None = None) -> TruthLog:
+    """The plot's series from an onboard ``.BIN`` (see the module docstring); ValueError
+    naming the file and the problem for one that is not a readable log with ATT, CTUN and
+    RCOU."""
+    from pymavlink import DFReader
+
+    p = Path(path)
+    try:
+        reader = DFReader.DFReader_binary(str(p), zero_time_base=True)
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{p}: cannot read as a DataFlash log: {exc}") from None
+    wmax: float | None = None
+    att = rcou = None
+    rows: list[tuple[float, ...]] = []
+    while True:
+        try:
+            m = reader.recv_match(type=["PARM", "ATT", "RCOU", "CTUN"])
+        except Exception as exc:  # noqa: BLE001 - DFReader raises anything on a bad file
+            raise ValueError(f"{p}: not a DataFlash log: {exc}") from None
+        if m is None:
+            break
+        kind = m.get_type()
+        if kind == "PARM" and m.Name == "FRAME_WMAX":
+            wmax = float(m.Value)
+        elif kind == "ATT":
+            att = m
+        elif kind == "RCOU":
+            rcou = m
+        elif att is not None and rcou is not None and wmax is not None:
+            t = m.TimeUS * 1e-6
+            if window is not None and not window[0] <= t <= window[1]:
+                continue
+            psi = -math.radians(att.Yaw)
+            rotors = [wmax * max(0, c - 1000) / 1000.0
+                      for c in (rcou.C1, rcou.C2, rcou.C3, rcou.C4)]
+            rows.append((t, float(m.Alt), math.radians(att.Roll), -math.radians(att.Pitch),
+                         math.atan2(math.sin(psi), math.cos(psi)), *rotors))
+    if not rows:
+        raise ValueError(f"{p}: no ATT, CTUN and RCOU records" + (
+            f" in t = {window[0]:g}..{window[1]:g} s" if window else "")
+            + ("" if wmax is not None else " (and no PARM FRAME_WMAX)"))
+    c = list(zip(*rows, strict=True))
+    return TruthLog(label or p.stem, c[0], c[1], (c[2], c[3], c[4]), tuple(c[5:9]))
+
+
+def read_log(path: str | Path, label: str | None = None,
+             window: tuple[float, float] | None = None) -> TruthLog:
+    """A ``.BIN`` onboard log, else a truth.csv (or a folder holding one)."""
+    if Path(path).suffix.lower() == ".bin":
+        return read_dataflash(path, label, window)
+    return read_truth(path, label, window)
 
 
 def angles(log: TruthLog, paper: bool) -> tuple[tuple[str, str], list[list[float]]]:
@@ -170,11 +231,12 @@ def _window(text: str) -> tuple[float, float]:
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``plot`` subcommand to the `gcs` parser's subparsers."""
     p = subparsers.add_parser(
-        "plot", help="plot a flight's truth.csv (two runs: their comparison)",
-        description="Plot LOG_DIR/truth.csv: Euler angles, rotor pairs 2-4 and 1-3, altitude "
-        "(the paper's figs 5-9); with two LOG_DIRs the comparison of figs 10-12.")
-    p.add_argument("logs", nargs="+", metavar="LOG_DIR", help="one or two run folders "
-                   "(or truth.csv files)")
+        "plot", help="plot a flight's truth.csv or onboard .BIN (two runs: their comparison)",
+        description="Plot LOG_DIR/truth.csv or an onboard log FILE.BIN: Euler angles, rotor "
+        "pairs 2-4 and 1-3, altitude (the paper's figs 5-9); with two logs the comparison of "
+        "figs 10-12.")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="one or two run folders, truth.csv "
+                   "files or onboard .BIN logs")
     p.add_argument("-o", "--output", required=True, metavar="FILE.png")
     p.add_argument("--paper", action="store_true",
                    help="the paper's frames and units (phi, theta, psi of FLU/NWU in rad)")
@@ -193,7 +255,7 @@ def run_plot(args: argparse.Namespace) -> int:
         labels = args.labels.split(",")
         if len(labels) != len(args.logs):
             raise ValueError(f"--labels {args.labels!r}: one name per LOG_DIR")
-    logs = [read_truth(path, label, args.window)
+    logs = [read_log(path, label, args.window)
             for path, label in zip(args.logs, labels, strict=True)]
     if len(logs) == 1:
         plot_run(logs[0], args.output, args.paper)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 import pytest
 
@@ -90,3 +91,42 @@ def test_pictures_of_one_and_two_runs(tmp_path, capsys):
         assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert picture.stat().st_size > 20_000
     assert "wrote" in capsys.readouterr().out
+
+
+def ground_bin(tmp_path) -> Path:
+    """A 2 s onboard log of a vehicle on the ground (LOG_DISARMED: logged from boot)."""
+    from firmware_emul.sim import InProcessSim
+    from firmware_emul.vehicle.param_defs import default_store
+
+    params = default_store()
+    params.set("LOG_DISARMED", 1)
+    sim = InProcessSim(params=params, dataflash_dir=tmp_path / "logs")
+    sim.run_for(2.0)
+    sim.close()
+    return tmp_path / "logs" / "00000001.BIN"
+
+
+def test_onboard_bin_gives_the_series(tmp_path):
+    log = plot.read_log(ground_bin(tmp_path))
+    assert log.label == "00000001"
+    assert log.t == pytest.approx([0.1 * k for k in range(1, 21)])  # CTUN at 10 Hz
+    assert all(abs(a) < 0.05 for a in log.euler[0] + log.euler[1])  # level [rad]
+    assert all(w == 0.0 for rotor in log.rotors for w in rotor)  # disarmed: PWM 1000
+    assert all(abs(z) < 0.5 for z in log.z)
+    windowed = plot.read_log(tmp_path / "logs" / "00000001.BIN", window=(0.5, 1.0))
+    assert windowed.t[0] == pytest.approx(0.5) and windowed.t[-1] == pytest.approx(1.0)
+
+
+def test_bad_bin_names_the_file(tmp_path):
+    bad = tmp_path / "junk.BIN"
+    bad.write_bytes(b"\xa3\x95\x80" + bytes(200))
+    with pytest.raises(ValueError, match="junk.BIN"):
+        plot.read_log(bad)
+
+
+def test_picture_of_an_onboard_log_beside_a_truth_log(tmp_path):
+    pytest.importorskip("matplotlib")
+    write_truth(tmp_path / "truth", rows=300)
+    out = tmp_path / "both.png"
+    assert run([str(ground_bin(tmp_path)), str(tmp_path / "truth"), "-o", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
