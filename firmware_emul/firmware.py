@@ -146,7 +146,8 @@ class Firmware:
             self.params.set("SYSID_THISMAV", sysid)
         self.board_config = board or BoardConfig()
         self.params.on_change("", self._param_changed)
-        self.logger = OnboardLogger(logs, self.params) if logs is not None else None
+        self.logger = (OnboardLogger(logs, self.params, self._logging_failed)
+                       if logs is not None else None)
         self._boot()
 
     # -- boot and parameters -----------------------------------------------------------------
@@ -211,6 +212,9 @@ class Firmware:
                 self._text(MAV_SEVERITY_CRITICAL, f"{name}: probe failed: {result.reason}")
         if self.logger is not None:
             self.logger.boot(self)
+
+    def _logging_failed(self, text: str) -> None:
+        self._text(MAV_SEVERITY_CRITICAL, text)
 
     def close(self) -> None:
         """The firmware stops: the onboard log reaches its file."""

@@ -147,6 +147,7 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
     if options.params_file:
         params.load(options.params_file)
     endpoints = InstanceEndpoints.for_instance(options.instance, options.host)
+    Path(options.dataflash_dir).mkdir(parents=True, exist_ok=True)  # a bad path fails here
     firmware = Firmware(params, sysid=endpoints.sysid, logs=LogStorage(options.dataflash_dir))
     link = make_link(options)
     server = None

@@ -334,3 +334,56 @@ def test_flight_log_agrees_with_truth_and_telemetry(tmp_path):
                 volts_matched += 1
     print(f"ATT = ATTITUDE at {matched} times, BAT = SYS_STATUS at {volts_matched}")
     assert matched > 20 and volts_matched > 10
+
+
+# -- a log that cannot be written ----------------------------------------------------------
+
+
+def test_a_log_directory_that_cannot_be_made_is_reported_and_the_vehicle_flies_on(tmp_path):
+    blocker = tmp_path / "not-a-dir"
+    blocker.write_text("a file where the log directory should be")
+    sim = InProcessSim(dataflash_dir=blocker / "logs")
+    fw = sim.firmware
+    sim.run_for(5.0)
+    assert fw.set_mode(Mode.GUIDED).result == 0
+    fw.statustexts()
+    assert fw.arm().result == 0 and fw.arming.armed
+    texts = [text for _, text in fw.statustexts()]
+    assert any(t.startswith("Logging failed: ") and "not-a-dir" in t for t in texts), texts
+    sim.run_for(1.0)
+    assert fw.disarm().result == 0
+    sim.close()
+
+
+def test_firmware_emul_names_a_bad_dataflash_dir(tmp_path):
+    import subprocess
+    import sys
+
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    done = subprocess.run([sys.executable, "-m", "firmware_emul", "--dataflash-dir",
+                           str(blocker), "--connect-timeout", "1"], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 2 and "firmware-emul: error:" in done.stderr
+    assert str(blocker) in done.stderr
+
+
+def test_arming_ends_a_download_so_the_flight_is_logged(tmp_path):
+    sim, gcs = serve_and_connect(tmp_path, LOG_DISARMED=1)
+    try:
+        fw = sim.firmware
+        sim.run_for(5.0)
+        gcs.conn.mav.log_request_data_send(1, 1, 1, 0, 0xFFFFFFFF)
+        gcs.collect("LOG_DATA", lambda ms: True)  # the download is under way
+        assert fw.logger.transfer_active
+        assert fw.set_mode(Mode.GUIDED).result == 0 and fw.arm().result == 0
+        armed_us = sim.t_us
+        sim.run_for(1.0)
+        assert not fw.logger.transfer_active
+        assert fw.disarm().result == 0
+    finally:
+        gcs.close()
+        sim.close()
+    att = [m.TimeUS for m in read_log(tmp_path / "logs" / "00000001.BIN")
+           if m.get_type() == "ATT" and m.TimeUS > armed_us]
+    assert len(att) >= 9

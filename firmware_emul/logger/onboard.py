@@ -42,6 +42,7 @@ of the board.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from firmware_emul.control.pid import Pid
@@ -152,11 +153,15 @@ class OnboardLogger:
     Args:
         storage: the log directory.
         params: the parameter store (LOG_* are read from it, PARM records written from it).
+        report: called with a text when a log cannot be made or written (the firmware sends
+            it as a STATUSTEXT); logging then stops until the next arming.
     """
 
-    def __init__(self, storage: LogStorage, params: ParamStore) -> None:
+    def __init__(self, storage: LogStorage, params: ParamStore,
+                 report: Callable[[str], None] | None = None) -> None:
         self.storage = storage
         self.params = params
+        self.report = report
         self.firmware: Firmware | None = None
         self.transfer_active = False
         self._fast_task = False
@@ -209,6 +214,13 @@ class OnboardLogger:
         self.storage.flush()
         if self.rotate_at_disarm:
             self.storage.stop()
+        self._check_storage()
+
+    def _check_storage(self) -> None:
+        """Report (once) a log that could not be made or written."""
+        error = self.storage.take_error()
+        if error is not None and self.report is not None:
+            self.report(f"Logging failed: {error}")
 
     def event(self, event_id: int) -> None:
         self._write_event(ls.EV.encode(self._now(), event_id))
@@ -296,6 +308,9 @@ class OnboardLogger:
     def _start(self) -> None:
         """A new file: the format headers, the firmware's name, every parameter, the mode."""
         log = self.storage.start()
+        if log is None:
+            self._check_storage()
+            return
         t = self._now()
         log.write(ls.header_messages(t))
         log.write(ls.MSG.encode(t, ls.text_field(FIRMWARE_NAME)))
@@ -325,6 +340,7 @@ class OnboardLogger:
             self._attitude()
 
     def _ten_hz(self) -> None:
+        self._check_storage()
         if not self._logging():
             return
         fast = bool(self.bitmask & MASK_LOG_ATTITUDE_FAST)

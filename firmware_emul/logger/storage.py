@@ -6,6 +6,9 @@ first (LOG_ENTRY.id), as ArduPilot numbers them for MAVLink.
 
 Writes are buffered in memory and reach the file when the buffer passes ``FLUSH_BYTES``, and
 at every ``flush()`` (disarming, a GCS listing the logs, closing).
+
+A file that cannot be created or written (a directory that is a file, no space left) never
+raises into the firmware: the log is closed, and ``take_error()`` gives the reason once.
 """
 
 from __future__ import annotations
@@ -49,23 +52,34 @@ class LogFile:
         self._file: BinaryIO = open(path, "wb")  # noqa: SIM115 - closed by close()
         self._buffer = bytearray()
         self.bytes_written = 0
+        self.error: str | None = None  # why the file could not be written (it is closed)
 
     def write(self, data: bytes) -> None:
+        if self.error is not None:
+            return
         self._buffer += data
         self.bytes_written += len(data)
         if len(self._buffer) >= FLUSH_BYTES:
             self.flush()
 
     def flush(self) -> None:
-        if self._buffer and not self._file.closed:
+        if not self._buffer or self._file.closed:
+            return
+        try:
             self._file.write(self._buffer)
             self._file.flush()
-            self._buffer.clear()
+        except OSError as exc:
+            self.error = f"{self.path}: {exc.strerror or exc}"
+            self._file.close()
+        self._buffer.clear()
 
     def close(self) -> None:
         self.flush()
         if not self._file.closed:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError as exc:
+                self.error = f"{self.path}: {exc.strerror or exc}"
 
 
 class LogStorage:
@@ -78,6 +92,7 @@ class LogStorage:
     def __init__(self, directory: str | os.PathLike[str]) -> None:
         self.directory = Path(directory)
         self.current: LogFile | None = None
+        self._error: str | None = None
 
     def last_number(self) -> int:
         """The number in LASTLOG.TXT, else the newest file's, else 0."""
@@ -90,24 +105,39 @@ class LogStorage:
         numbers = [e.number for e in self.entries()]
         return max(numbers, default=0)
 
-    def start(self) -> LogFile:
-        """Close any open log and open the next number (LASTLOG.TXT updated)."""
+    def start(self) -> LogFile | None:
+        """Close any open log and open the next number (LASTLOG.TXT updated); None when the
+        file cannot be made (the reason is kept for ``take_error``)."""
         self.stop()
-        self.directory.mkdir(parents=True, exist_ok=True)
         number = self.last_number() % MAX_LOG_NUMBER + 1
-        (self.directory / LASTLOG).write_text(f"{number}\r\n")
-        self.current = LogFile(number, self.directory / log_file_name(number))
+        path = self.directory / log_file_name(number)
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            (self.directory / LASTLOG).write_text(f"{number}\r\n")
+            self.current = LogFile(number, path)
+        except OSError as exc:
+            self._error = f"{exc.filename or path}: {exc.strerror or exc}"
         return self.current
 
     def stop(self) -> None:
         """Close the open log, if any."""
         if self.current is not None:
             self.current.close()
+            if self.current.error is not None:
+                self._error = self.current.error
             self.current = None
 
     def flush(self) -> None:
         if self.current is not None:
             self.current.flush()
+
+    def take_error(self) -> str | None:
+        """Why the last log could not be made or written (once; the failed log is closed),
+        else None."""
+        if self.current is not None and self.current.error is not None:
+            self.stop()
+        error, self._error = self._error, None
+        return error
 
     def entries(self) -> list[LogEntry]:
         """Every log file, oldest (lowest number) first, as list entries 1..N (the open log
@@ -131,16 +161,24 @@ class LogStorage:
     def read(self, entry: LogEntry, offset: int, count: int) -> bytes:
         """Up to ``count`` bytes of the log from ``offset`` (fewer at its end)."""
         self.flush()
-        with open(entry.path, "rb") as handle:
-            handle.seek(offset)
-            return handle.read(count)
+        try:
+            with open(entry.path, "rb") as handle:
+                handle.seek(offset)
+                return handle.read(count)
+        except OSError:
+            return b""  # the file went away: the download ends as at its end
 
     def erase_all(self) -> int:
         """Close the open log and delete every log and LASTLOG.TXT; returns how many logs
         were deleted."""
         self.stop()
         entries = self.entries()
-        for entry in entries:
-            entry.path.unlink(missing_ok=True)
-        (self.directory / LASTLOG).unlink(missing_ok=True)
-        return len(entries)
+        deleted = 0
+        for path in [e.path for e in entries] + [self.directory / LASTLOG]:
+            try:
+                path.unlink(missing_ok=True)
+                if path.suffix == ".BIN":
+                    deleted += 1
+            except OSError as exc:
+                self._error = f"{path}: {exc.strerror or exc}"
+        return deleted

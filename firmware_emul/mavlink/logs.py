@@ -122,7 +122,10 @@ class LogTransferService:
     # -- sending ---------------------------------------------------------------------------
 
     def tick(self, now_us: int) -> None:
-        """Send what the pending list and download allow this update."""
+        """Send what the pending list and download allow this update (an arming ends a
+        download: the vehicle logs its flight)."""
+        if self._download is not None and self._server.telemetry().armed:
+            self._end_download()
         for _ in range(ENTRIES_PER_UPDATE):
             if not self._listing:
                 break
