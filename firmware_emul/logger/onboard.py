@@ -336,47 +336,49 @@ class OnboardLogger:
     # -- the logging tasks -----------------------------------------------------------------
 
     def _fast(self) -> None:
-        if self._should_log(MASK_LOG_ATTITUDE_FAST):
-            self._attitude()
+        fw = self.firmware
+        if fw is not None and self._should_log(MASK_LOG_ATTITUDE_FAST):
+            self._attitude(fw)
 
     def _ten_hz(self) -> None:
         self._check_storage()
-        if not self._logging():
+        fw = self.firmware
+        if fw is None or not self._logging():
             return
-        fast = bool(self.bitmask & MASK_LOG_ATTITUDE_FAST)
-        if not fast and self._should_log(MASK_LOG_ATTITUDE_MED):
-            self._attitude()
+        mask = self.bitmask
+        fast = bool(mask & MASK_LOG_ATTITUDE_FAST)
+        if not fast and mask & MASK_LOG_ATTITUDE_MED:
+            self._attitude(fw)
         if not fast:
-            self._ekf()
-        if self._should_log(MASK_LOG_RCIN):
-            self._rcin()
-        if self._should_log(MASK_LOG_RCOUT):
-            self._rcout()
-        if self._should_log(MASK_LOG_NTUN):
-            self._position_control()
-        if self._should_log(MASK_LOG_CTUN):
-            self._ctun()
-        if self._should_log(MASK_LOG_IMU):
-            self._baro()
-        if self._should_log(MASK_LOG_COMPASS):
-            self._mag()
-        if self._should_log(MASK_LOG_CURRENT):
-            self._battery()
+            self._ekf(fw)
+        if mask & MASK_LOG_RCIN:
+            self._rcin(fw)
+        if mask & MASK_LOG_RCOUT:
+            self._rcout(fw)
+        if mask & MASK_LOG_NTUN:
+            self._position_control(fw)
+        if mask & MASK_LOG_CTUN:
+            self._ctun(fw)
+        if mask & MASK_LOG_IMU:
+            self._baro(fw)
+        if mask & MASK_LOG_COMPASS:
+            self._mag(fw)
+        if mask & MASK_LOG_CURRENT:
+            self._battery(fw)
 
     def _twentyfive_hz(self) -> None:
-        if not self._logging():
+        fw = self.firmware
+        if fw is None or not self._logging():
             return
         if self.bitmask & MASK_LOG_ATTITUDE_FAST:
-            self._ekf()
-        if self._should_log(MASK_LOG_IMU):
-            self._imu()
+            self._ekf(fw)
+        if self.bitmask & MASK_LOG_IMU:
+            self._imu(fw)
 
     # -- the messages ----------------------------------------------------------------------
 
-    def _attitude(self) -> None:
+    def _attitude(self, fw: Firmware) -> None:
         """ATT and RATE, and the PIDs with MASK_LOG_PID."""
-        fw = self.firmware
-        assert fw is not None
         t = fw.now_us
         att = fw.ahrs.estimate()
         sp = fw.setpoint
@@ -393,15 +395,13 @@ class OnboardLogger:
             t, _deg(rt[0]), _deg(rates[0]), outs[0], _deg(rt[1]), _deg(rates[1]), outs[1],
             _deg(rt[2]), _deg(rates[2]), outs[2], thrust.accel_target * 100.0,
             accel_up * 100.0, fw.thrust_demand / max_thrust if max_thrust > 0.0 else 0.0))
-        if self._should_log(MASK_LOG_PID):
-            self._pids()
+        if self.bitmask & MASK_LOG_PID:
+            self._pids(fw)
 
-    def _pids(self) -> None:
+    def _pids(self, fw: Firmware) -> None:
         """PIDR/PIDP/PIDY: the cascade's rate PIDs (target and measured rate [rad/s]) or
         the paper structure's angle PIDs (target and estimated angle [rad]); PIDA: the
         vertical-acceleration PID [m/s^2, up]. Limit: the mixer saturated that axis."""
-        fw = self.firmware
-        assert fw is not None
         t = fw.now_us
         att = fw.ahrs.estimate()
         if fw.attitude_ctl.gains.structure == "paper":
@@ -423,10 +423,8 @@ class OnboardLogger:
         return structure.encode(t_us, target, actual, target - actual, pid.p_term,
                                 pid.integrator, pid.d_term, 0.0, 1.0, 0.0, 1 if limited else 0)
 
-    def _ekf(self) -> None:
+    def _ekf(self, fw: Firmware) -> None:
         """XKF1: the estimator's attitude, velocity, position and gyro biases (NED)."""
-        fw = self.firmware
-        assert fw is not None
         att = fw.ahrs.estimate()
         alt = fw.altitude.estimate()
         pos = fw.position.estimate()
@@ -439,9 +437,7 @@ class OnboardLogger:
             _i16(_deg(bias[1]) * 100.0), _i16(_deg(bias[2]) * 100.0),
             _i32(origin_alt * 100.0)))
 
-    def _imu(self) -> None:
-        fw = self.firmware
-        assert fw is not None
+    def _imu(self, fw: Firmware) -> None:
         sample = fw.sensors.imu.latest()
         if sample is None:
             return
@@ -451,9 +447,7 @@ class OnboardLogger:
         self._write(ls.IMU.encode(fw.now_us, 0, g[0], g[1], g[2], a[0], a[1], a[2], 0, 0,
                                   sample.temperature_c, healthy, healthy, rate_hz, rate_hz))
 
-    def _baro(self) -> None:
-        fw = self.firmware
-        assert fw is not None
+    def _baro(self, fw: Firmware) -> None:
         sample = fw.sensors.baro.latest()
         if sample is None:
             return
@@ -464,9 +458,7 @@ class OnboardLogger:
             _i16(sample.temperature_c * 100.0), alt.climb_rate, (sample.t_us // 1000) & 0xFFFFFFFF,
             0.0, ISA_GROUND_TEMP_C, healthy))
 
-    def _mag(self) -> None:
-        fw = self.firmware
-        assert fw is not None
+    def _mag(self, fw: Firmware) -> None:
         sample = fw.sensors.compass.latest()
         if sample is None:
             return
@@ -478,10 +470,8 @@ class OnboardLogger:
             _i16((f[2] + ofs[2]) * 1000.0), _i16(ofs[0] * 1000.0), _i16(ofs[1] * 1000.0),
             _i16(ofs[2] * 1000.0), 0, 0, 0, healthy, (sample.t_us // 1000) & 0xFFFFFFFF))
 
-    def _battery(self) -> None:
+    def _battery(self, fw: Firmware) -> None:
         """BAT (energy integrated here from volts x amps at 10 Hz) and POWR."""
-        fw = self.firmware
-        assert fw is not None
         t = fw.now_us
         volts, amps = fw.battery_voltage, fw.battery_current
         if self._energy_t_us >= 0:
@@ -491,9 +481,7 @@ class OnboardLogger:
                                   0, 0.0))
         self._write(ls.POWR.encode(t, NOMINAL_VCC_V, 0.0, 0, 0, 0))
 
-    def _ctun(self) -> None:
-        fw = self.firmware
-        assert fw is not None
+    def _ctun(self, fw: Firmware) -> None:
         alt = fw.altitude.estimate()
         max_thrust = fw.airframe.max_thrust
         scale = 1.0 / max_thrust if max_thrust > 0.0 else 0.0
@@ -504,10 +492,8 @@ class OnboardLogger:
             _i32(alt.baro_altitude * 100.0), 0.0, 0.0, 0.0,
             _i16(fw.thrust_target.climb_target * 100.0), _i16(alt.climb_rate * 100.0)))
 
-    def _position_control(self) -> None:
+    def _position_control(self, fw: Firmware) -> None:
         """PSCN, PSCE, PSCD in the modes that hold or track a position."""
-        fw = self.firmware
-        assert fw is not None
         if not mode_info(fw.modes.mode).requires_position or not fw.position_valid:
             return
         t = fw.now_us
@@ -527,14 +513,10 @@ class OnboardLogger:
                                    -thrust.climb_target, -alt.climb_rate,
                                    -thrust.accel_target, -thrust.accel_target, accel[2]))
 
-    def _rcin(self) -> None:
-        fw = self.firmware
-        assert fw is not None
+    def _rcin(self, fw: Firmware) -> None:
         channels = (tuple(fw.rc_channels) + (0,) * 14)[:14]
         self._write(ls.RCIN.encode(fw.now_us, *channels))
 
-    def _rcout(self) -> None:
-        fw = self.firmware
-        assert fw is not None
+    def _rcout(self, fw: Firmware) -> None:
         pwm = [PWM_MIN + round(PWM_RANGE * m) for m in fw.motors] + [0] * 10
         self._write(ls.RCOU.encode(fw.now_us, *pwm))
