@@ -119,6 +119,12 @@ def test_log_disarmed_logs_from_boot_at_arducopter_rates(tmp_path):
     assert (mode.ModeNum, mode.Rsn) == (int(Mode.STABILIZE), 31)  # STARTUP
     times = [m.TimeUS for m in messages if m.get_type() == "ATT"]
     assert times == [100_000 * k for k in range(1, 31)]  # simulated time
+    reader = DFReader.DFReader_binary(str(tmp_path / "logs" / "00000001.BIN"))
+    while reader.recv_msg() is not None:
+        pass
+    # the firmware's MSG names a copter: DFReader (mavlogdump, MAVExplorer) names the modes
+    assert reader.mav_type == mavutil.mavlink.MAV_TYPE_QUADROTOR
+    assert reader.flightmode == "STABILIZE"
 
 
 def test_log_bitmask_selects_the_groups(tmp_path):
