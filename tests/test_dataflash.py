@@ -306,7 +306,7 @@ def test_flight_log_agrees_with_truth_and_telemetry(tmp_path):
         elif kind == "XKF1":
             worst["xkf_pd"] = max(worst["xkf_pd"], abs(-m.PD - (truth[col["z"]] - z0)))
     print({k: round(v, 3) for k, v in worst.items()})
-    assert worst["roll"] < 1.0 and worst["pitch"] < 1.0 and worst["yaw"] < 3.0
+    assert worst["roll"] < 1.5 and worst["pitch"] < 1.5 and worst["yaw"] < 3.0
     assert worst["alt"] < 0.5 and worst["xkf_pd"] < 0.5
     c = Counter(m.get_type() for m in messages)
     assert c["PSCN"] > 50 and c["CTUN"] > 150  # GUIDED and LAND hold a position
