@@ -19,7 +19,7 @@ from typing import TextIO
 from firmware_emul.firmware import Firmware
 from firmware_emul.mavlink.links import InstanceEndpoints, TcpServerLink, UdpOutLink
 from firmware_emul.mavlink.server import MavlinkServer
-from firmware_emul.mavlink.signing import load_key
+from firmware_emul.mavlink.signing import load_signing_file
 from firmware_emul.mavlink.tlog import TlogWriter
 from firmware_emul.vehicle.param_defs import default_store
 from sitl.link.codec import Hello, LinkError, PeerBye, hello_problem
@@ -55,7 +55,8 @@ class FirmwareOptions:
         host: address the MAVLink links bind and send to (loopback unless asked).
         default_links: the default UDP outs (14550, 14540 + N) and TCP server (5760 + 10 N).
         log_dir: DIR/flight.tlog of every MAVLink message sent and received.
-        signing_key_file: a MAVLink 2 signing key (32 bytes raw or 64 hex digits).
+        signing_key_file: a MAVLink 2 signing key file (signing.py: the key, and the signing
+            timestamp the firmware stores in it and restores at start).
         connect_timeout_s: how long to wait for a physics to answer [s, wall].
         silence_report_s: physics silence after which it is reported [s, wall].
         give_up_s: physics silence after which the process exits [s, wall].
@@ -155,10 +156,11 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
             return EXIT_CONNECT
         if hello.sysid != firmware.sysid:
             firmware.params.set("SYSID_THISMAV", hello.sysid)
-        key = load_key(options.signing_key_file) if options.signing_key_file else None
+        if options.signing_key_file:
+            load_signing_file(options.signing_key_file)  # a missing or bad file stops here
         tlog = TlogWriter(Path(options.log_dir)) if options.log_dir else None
         server = MavlinkServer(firmware, params, build_links(options, endpoints), firmware.sysid,
-                               tlog=tlog, signing_key=key)
+                               tlog=tlog, signing_key_file=options.signing_key_file)
         print(ready_line(firmware.sysid, server.links), file=out, flush=True)
         return _serve(firmware, link, server, options, err)
     except KeyboardInterrupt:

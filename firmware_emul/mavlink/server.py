@@ -16,6 +16,7 @@ Every counter is in ``stats`` (reason -> count).
 from __future__ import annotations
 
 import math
+import os
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -27,7 +28,7 @@ from firmware_emul.mavlink.heartbeat import HeartbeatService
 from firmware_emul.mavlink.links import Link, Peer
 from firmware_emul.mavlink.missions import MissionService
 from firmware_emul.mavlink.params import ParamService
-from firmware_emul.mavlink.signing import SigningService
+from firmware_emul.mavlink.signing import SigningService, load_signing_file
 from firmware_emul.mavlink.streams import StreamService
 from firmware_emul.mavlink.tlog import TlogWriter
 from firmware_emul.vehicle.params import ParamStore
@@ -74,7 +75,9 @@ class MavlinkServer:
         sysid: our MAVLink system id (1..255)
         tlog: optional telemetry log; every frame sent and received is written to it
         signing_key: optional 32-byte MAVLink 2 signing key active from the start
-        signing_key_file: where a key provisioned by SETUP_SIGNING is stored (optional)
+        signing_key_file: the key file (optional): its key and timestamp are restored at start
+            when it exists and no ``signing_key`` is given; the key and the signing clock are
+            stored in it (signing.py)
     """
 
     def __init__(self, vehicle: VehicleApi, params: ParamStore, links: Sequence[Link],
@@ -112,6 +115,8 @@ class MavlinkServer:
             self._handlers.update(service.handlers())
         if signing_key is not None:
             self.signing.set_key(signing_key)
+        elif signing_key_file is not None and os.path.exists(signing_key_file):
+            self.signing.restore(load_signing_file(signing_key_file))
 
     # --- the loop -----------------------------------------------------------------------
     def update(self, now_us: int) -> None:
@@ -134,7 +139,8 @@ class MavlinkServer:
             self.statustext(severity, text)
 
     def close(self) -> None:
-        """Close every link and the log."""
+        """Store the signing clock; close every link and the log."""
+        self.signing.save()
         for link in self.links:
             link.close()
         if self.tlog is not None:
@@ -147,8 +153,7 @@ class MavlinkServer:
         key = (link_index, peer)
         parser = self._parsers.get(key)
         if parser is None:
-            parser = new_mavlink(self.sysid)
-            self.signing.configure(parser)
+            parser = self.signing.new_parser()
             self._parsers[key] = parser
         try:
             messages = parser.parse_buffer(data) or []
@@ -157,13 +162,14 @@ class MavlinkServer:
             parser.buf = bytearray()
             parser.buf_index = 0
             return
-        if messages and self.signing.enabled:
-            self.signing.adopt(parser)
+        if messages:
+            self.signing.accepted()
         for message in messages:
             if message.get_type() == "BAD_DATA":
                 reason = str(getattr(message, "reason", ""))
                 if reason == "Invalid signature":
-                    self.stats[self.signing.classify_rejection(bytes(message.get_msgbuf()))] += 1
+                    if self.signing.unsigned(bytes(message.get_msgbuf())):
+                        self.stats["signing_unsigned"] += 1
                 else:
                     self.stats["parse_error"] += 1
                 continue
@@ -253,9 +259,13 @@ class MavlinkServer:
         """A MAVLink object for building messages (``mav.x_encode(...)``)."""
         return self._packers[0] if self._packers else new_mavlink(self.sysid)
 
-    def mavlink_objects(self) -> list[MAVLink]:
-        """Every packer and parser (signing configures them all)."""
-        return [*self._packers, *self._parsers.values()]
+    def packers(self) -> list[MAVLink]:
+        """The packer of every link, in link order (signing configures them)."""
+        return self._packers
+
+    def parsers(self) -> list[MAVLink]:
+        """The parser of every peer (signing configures them)."""
+        return list(self._parsers.values())
 
     # --- telemetry ----------------------------------------------------------------------
     def telemetry(self) -> Telemetry:
