@@ -175,11 +175,12 @@ TICK_US = 2000
 
 class Rig:
     """A server on loopback with one UDP out link pointed at a pymavlink client (``gcs``),
-    driven in simulated time by ``step``/``run``; ``extra_links`` are added after it."""
+    driven in simulated time by ``step``/``run``; ``extra_links`` are added after it.
+    ``udp_target`` sends the link's telemetry elsewhere (a relay in front of the client)."""
 
     def __init__(self, extra_links: tuple = (), signing_key: bytes | None = None,
                  tlog_dir: str | None = None, key_file: str | None = None,
-                 sysid: int = 1) -> None:
+                 sysid: int = 1, udp_target: tuple[str, int] | None = None) -> None:
         from pymavlink import mavutil
 
         from firmware_emul.mavlink.links import UdpOutLink
@@ -192,7 +193,7 @@ class Rig:
         port = self.gcs.port.getsockname()[1]
         self.vehicle = VehicleDouble(sysid=sysid)
         self.params = default_store()
-        self.link = UdpOutLink(target=("127.0.0.1", port))
+        self.link = UdpOutLink(target=udp_target or ("127.0.0.1", port))
         tlog = TlogWriter(tlog_dir) if tlog_dir is not None else None
         self.server = MavlinkServer(self.vehicle, self.params, (self.link, *extra_links), sysid,
                                     tlog=tlog, signing_key=signing_key,

@@ -4,10 +4,14 @@ Upload: MISSION_COUNT -> MISSION_REQUEST_INT for each seq (re-sent after ITEM_TI
 simulated time without the item, at most ITEM_RETRIES times, then MISSION_ACK
 OPERATION_CANCELLED) -> MISSION_ITEM_INT or MISSION_ITEM -> MISSION_ACK ACCEPTED, and the
 list goes to ``vehicle.set_mission``. An out-of-sequence item is answered by re-requesting the
-expected one. A count above MAX_ITEMS -> MISSION_ACK NO_SPACE. Download: MISSION_REQUEST_LIST
--> MISSION_COUNT, then MISSION_REQUEST_INT / MISSION_REQUEST for each item. MISSION_CLEAR_ALL
-stores an empty list (mission_type 255 clears all three). MISSION_SET_CURRENT sets the current
-item. MISSION_CURRENT and MISSION_ITEM_REACHED are sent when telemetry.mission_current changes.
+expected one. A count above MAX_ITEMS -> MISSION_ACK NO_SPACE. When the final MISSION_ACK is
+lost, the GCS sends the last item again: the item that ended the latest upload of a mission type,
+repeated by the same uploader, is answered with the same MISSION_ACK again and nothing is stored
+twice (PX4's mavlink_mission.cpp does the same; until the next MISSION_COUNT or CLEAR_ALL).
+Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then MISSION_REQUEST_INT / MISSION_REQUEST for
+each item. MISSION_CLEAR_ALL stores an empty list (mission_type 255 clears all three).
+MISSION_SET_CURRENT sets the current item. MISSION_CURRENT and MISSION_ITEM_REACHED are sent when
+telemetry.mission_current changes.
 
 Items are checked before they are stored: the frame must be a MAV_FRAME (else
 UNSUPPORTED_FRAME), the command a MAV_CMD (else UNSUPPORTED), param1-4 and z finite (else
@@ -71,6 +75,16 @@ class _Upload:
     retries: int = 0
 
 
+@dataclass(frozen=True)
+class _Finished:
+    """How the latest upload of a mission type ended: the uploader, the seq of the item that
+    ended it, and the MISSION_ACK result sent."""
+
+    source: Source
+    seq: int
+    result: int
+
+
 def check_item(item: MissionItem) -> int:
     """MAV_MISSION_RESULT of one item: ACCEPTED or the reason it is refused."""
     if item.frame not in KNOWN_FRAMES:
@@ -97,6 +111,7 @@ class MissionService:
     def __init__(self, server: MavlinkServer) -> None:
         self._server = server
         self._uploads: dict[int, _Upload] = {}
+        self._finished: dict[int, _Finished] = {}
         self._last_current: int | None = None
         server.observe_telemetry(self._observe)
 
@@ -138,6 +153,7 @@ class MissionService:
             self._server.stats["mission_upload_busy"] += 1
             self._ack(source, DENIED, mission_type)
             return
+        self._finished.pop(mission_type, None)
         if m.count > MAX_ITEMS:
             self._server.stats["mission_no_space"] += 1
             self._uploads.pop(mission_type, None)
@@ -149,6 +165,7 @@ class MissionService:
             return
         upload = _Upload(source, mission_type, m.count)
         self._uploads[mission_type] = upload
+        self._finished.pop(mission_type, None)
         self._request(upload)
 
     def _on_item_int(self, m: MAVLinkMessage, source: Source) -> None:
@@ -159,15 +176,22 @@ class MissionService:
         x, y = m.x * scale, m.y * scale
         if not (math.isfinite(x) and math.isfinite(y)
                 and abs(x) < 2**31 and abs(y) < 2**31):
-            self._ack(source, INVALID_X if not (math.isfinite(x) and abs(x) < 2**31)
-                      else INVALID_Y, m.mission_type)
-            self._uploads.pop(m.mission_type, None)
+            result = INVALID_X if not (math.isfinite(x) and abs(x) < 2**31) else INVALID_Y
+            upload = self._uploads.pop(m.mission_type, None)
+            if upload is not None and upload.source == source:
+                self._finished[m.mission_type] = _Finished(source, m.seq, result)
+            self._ack(source, result, m.mission_type)
             return
         self._on_item(m, source, round(x), round(y))
 
     def _on_item(self, m: MAVLinkMessage, source: Source, x: int, y: int) -> None:
         upload = self._uploads.get(m.mission_type)
         if upload is None or upload.source != source:
+            finished = self._finished.get(m.mission_type)
+            if finished is not None and finished.source == source and finished.seq == m.seq:
+                self._server.stats["mission_final_item_repeated"] += 1
+                self._ack(source, finished.result, m.mission_type)
+                return
             self._server.stats["mission_item_unexpected"] += 1
             return
         expected = len(upload.items)
@@ -184,6 +208,7 @@ class MissionService:
         if result != ACCEPTED:
             self._server.stats["mission_item_refused"] += 1
             del self._uploads[m.mission_type]
+            self._finished[m.mission_type] = _Finished(source, m.seq, result)
             self._ack(source, result, m.mission_type)
             return
         upload.items.append(item)
@@ -192,9 +217,11 @@ class MissionService:
             self._request(upload)
         else:
             del self._uploads[m.mission_type]
-            self._store(source, m.mission_type, upload.items)
+            result = self._store(source, m.mission_type, upload.items)
+            self._finished[m.mission_type] = _Finished(source, m.seq, result)
 
-    def _store(self, source: Source, mission_type: int, items: list[MissionItem]) -> None:
+    def _store(self, source: Source, mission_type: int, items: list[MissionItem]) -> int:
+        """Hand the items to the vehicle and send the final MISSION_ACK; its result."""
         outcome = self._server.vehicle.set_mission(mission_type, items)
         if outcome.ok:
             result = ACCEPTED
@@ -203,6 +230,7 @@ class MissionService:
             if outcome.reason:
                 self._server.statustext(4, outcome.reason, source)
         self._ack(source, result, mission_type)
+        return result
 
     def tick(self, now_us: int) -> None:
         for mission_type in list(self._uploads):
@@ -275,6 +303,7 @@ class MissionService:
         result = ACCEPTED
         for mission_type in types:
             self._uploads.pop(mission_type, None)
+            self._finished.pop(mission_type, None)
             if not self._server.vehicle.set_mission(mission_type, []).ok:
                 result = ERROR
         self._ack(source, result, m.mission_type)
