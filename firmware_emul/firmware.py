@@ -10,7 +10,7 @@ at their own rates, and the tasks below run at theirs:
 | drivers | their device rates | IMU FIFO (500 Hz), baro, compass, GPS, battery monitor |
 | fast_loop | SCHED_LOOP_RATE (500 Hz) | estimators, setpoint, attitude/altitude loops, mixer |
 | position | 50 Hz | horizontal position controller (lean angles) |
-| land_detector | 50 Hz | landed state and auto-disarm |
+| land_detector | 50 Hz | landed state, auto-disarm and the crash check |
 | failsafes | 10 Hz | GCS, battery and sensor-link monitors |
 
 ``Firmware`` implements ``vehicle_api.VehicleApi`` for the MAVLink layer and
@@ -42,6 +42,12 @@ from firmware_emul.flight import (
 )
 from firmware_emul.hal.board import Board, BoardConfig
 from firmware_emul.vehicle.arming import Arming, ArmingConfig, PrearmInputs
+from firmware_emul.vehicle.crash_check import (
+    MAV_SEVERITY_EMERGENCY,
+    CrashCheck,
+    CrashCheckConfig,
+    thrust_angle_error,
+)
 from firmware_emul.vehicle.failsafe import (
     BatteryFailsafe,
     BatteryFailsafeConfig,
@@ -150,6 +156,7 @@ class Firmware:
         self.modes = ModeManager()
         self.arming = Arming()
         self.land_detector = LandDetector()
+        self.crash_check = CrashCheck()
         self.gcs_failsafe = GcsFailsafe()
         self.battery_failsafe = BatteryFailsafe()
         self.sensor_failsafe = SensorLinkFailsafe()
@@ -162,6 +169,8 @@ class Firmware:
         self.limits = (False, False, False)
         self.thrust_limited = False
         self.thrust_demand = 0.0
+        #: the roll and pitch the attitude loop was last asked for (None: resting, no target)
+        self.attitude_loop_target: AttitudeTarget | None = None
         self._touchdown_s = 0.0
         self._position_lost = False
         self.last_sensor_us: int | None = None
@@ -240,6 +249,7 @@ class Firmware:
         self.ahrs.gains = self._ahrs_gains()
         self.arming.set_config(ArmingConfig.from_params(p))
         self.land_detector.set_config(LandDetectorConfig.from_params(p))
+        self.crash_check.set_config(CrashCheckConfig.from_params(p))
         self.gcs_failsafe.set_config(GcsFailsafeConfig.from_params(p))
         self.battery_failsafe.set_config(BatteryFailsafeConfig.from_params(p))
         self.sensor_failsafe.set_config(SensorFailsafeConfig.from_params(p))
@@ -346,8 +356,10 @@ class Firmware:
             self.motors = (0.0, 0.0, 0.0, 0.0)
             self.attitude_ctl.reset()
             self.altitude_ctl.reset()
+            self.attitude_loop_target = None
             return
         if self.landed and self._throttle_zero(nav):
+            self.attitude_loop_target = None
             self.motors = (self.spin_arm,) * 4
             self.attitude_ctl.reset()
             self.altitude_ctl.reset()
@@ -381,11 +393,11 @@ class Firmware:
             hover = self.airframe.hover_thrust
             thrust = min(thrust, max(0.0, self.thrust_demand - hover * dt / TOUCHDOWN_SPOOL_S))
             self.attitude_ctl.reset()
-            torque = self.attitude_ctl.update(AttitudeTarget(att.roll, att.pitch, att.yaw),
-                                              att, dt, self.limits)
+            target = AttitudeTarget(att.roll, att.pitch, att.yaw)
         else:
-            torque = self.attitude_ctl.update(
-                AttitudeTarget(sp.roll, sp.pitch, sp.yaw, sp.yaw_rate), att, dt, self.limits)
+            target = AttitudeTarget(sp.roll, sp.pitch, sp.yaw, sp.yaw_rate)
+        self.attitude_loop_target = target
+        torque = self.attitude_ctl.update(target, att, dt, self.limits)
         out = self.mixer.mix(thrust, torque.tx, torque.ty, torque.tz)
         self.limits = out.limit_rpy
         self.thrust_limited = out.limit_thrust_up or out.limit_thrust_down
@@ -425,6 +437,14 @@ class Firmware:
             self._disarm(f"Disarming: {status.disarm_reason}")
         elif self.landed and not was_landed:
             self._text(MAV_SEVERITY_INFO, "Landed")
+        target = self.attitude_loop_target
+        error = 0.0 if target is None else thrust_angle_error(target.roll, target.pitch,
+                                                              att.roll, att.pitch)
+        crash = self.crash_check.update(now, self.arming.armed, self.landed, self.modes.mode,
+                                        error, att.accel_ned)
+        if crash is not None:
+            self._text(MAV_SEVERITY_EMERGENCY, crash)
+            self._disarm("Disarming: crash", force=True)
 
     def _failsafes(self) -> None:
         now = self.now_us

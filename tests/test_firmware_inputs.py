@@ -15,9 +15,9 @@ from firmware_emul.vehicle_api import MissionItem, Result
 from sitl.frames import euler_paper_to_ned
 
 
-def airborne(params=None, altitude: float = 5.0) -> InProcessSim:
-    """A vehicle hovering in GUIDED at ``altitude`` metres."""
-    sim = InProcessSim(params=params)
+def airborne(params=None, altitude: float = 5.0, world=None) -> InProcessSim:
+    """A vehicle hovering in GUIDED at ``altitude`` metres (in ``world``: a WorldConfig)."""
+    sim = InProcessSim(world, params=params)
     fw = sim.firmware
     assert sim.run_until(lambda s: fw.set_mode(Mode.GUIDED).ok, 20.0)
     assert sim.run_until(lambda s: fw.arm().ok, 20.0)

@@ -84,6 +84,9 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
        "ours: firmware time without a sensor frame before the sensor-link failsafe"),
     _f("FS_SENS_DISARM", 3, 0, 60, "s",
        "ours: time after the sensor-link failsafe's LAND at which the motors are disarmed"),
+    _i("FS_CRASH_CHECK", 1, 0, 1, "",
+       "Crash check: 1 disarms after 2 s more than 30 deg from the attitude target while not "
+       "accelerating, 0 disabled"),
     _i("BATT_CAPACITY", 5000, 0, 1000000, "mAh", "Battery capacity (the 4S 5.0 Ah pack)"),
     _f("BATT_LOW_VOLT", 14.0, 0, 100, "V",
        "Low-battery failsafe voltage (3.5 V per cell of 4S), 0 = off"),

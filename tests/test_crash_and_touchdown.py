@@ -1,0 +1,115 @@
+"""After a touchdown it did not plan, the vehicle ends disarmed as ArduCopter's does: the crash
+check (more than 30 deg from the attitude target for 2 s while not accelerating -> "Crash:
+Disarming")."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import pytest
+
+from firmware_emul.firmware import Firmware
+from firmware_emul.sim import InProcessSim
+from firmware_emul.vehicle.crash_check import (
+    MAV_SEVERITY_EMERGENCY,
+    CrashCheck,
+    CrashCheckConfig,
+    thrust_angle_error,
+)
+from firmware_emul.vehicle.modes import Mode
+from firmware_emul.vehicle.param_defs import default_store
+
+DEG = math.pi / 180.0
+STEP_US = 20_000  # the land-detector task's period
+
+
+def _run(check: CrashCheck, seconds: float, error_deg: float, accel: float = 0.0,
+         mode: Mode = Mode.STABILIZE, landed: bool = False, start_us: int = 0) -> list[str]:
+    texts = []
+    for k in range(round(seconds * 1e6 / STEP_US)):
+        text = check.update(start_us + k * STEP_US, True, landed, mode, error_deg * DEG,
+                            (accel, 0.0, 0.0))
+        if text is not None:
+            texts.append(text)
+    return texts
+
+
+def test_crash_after_two_seconds_beyond_30_deg_at_rest() -> None:
+    check = CrashCheck()
+    texts = _run(check, 1.9, 45.0)
+    assert texts == []
+    texts = _run(check, 0.2, 45.0, start_us=1_900_000)
+    assert texts == ["Crash: Disarming: AngErr=45>30, Accel=0.0<3.0"]
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"error_deg": 30.0},  # not beyond 30 deg
+    {"error_deg": 60.0, "accel": 4.0},  # still accelerating (falling, sliding)
+    {"error_deg": 60.0, "landed": True},
+    {"error_deg": 60.0, "mode": Mode.ACRO},
+])
+def test_no_crash(kwargs) -> None:
+    assert _run(CrashCheck(), 5.0, **kwargs) == []
+
+
+def test_disabled_and_interrupted() -> None:
+    assert _run(CrashCheck(CrashCheckConfig(enable=0)), 5.0, 60.0) == []
+    check = CrashCheck()
+    assert _run(check, 1.5, 60.0) == []
+    assert _run(check, 0.1, 10.0, start_us=1_500_000) == []  # the timer starts again
+    assert _run(check, 1.9, 60.0, start_us=1_600_000) == []
+    assert len(_run(check, 0.2, 60.0, start_us=3_500_000)) == 1
+
+
+def test_thrust_angle_error() -> None:
+    assert thrust_angle_error(0.0, 0.0, 0.0, 0.0) == 0.0
+    assert thrust_angle_error(40 * DEG, 0.0, 0.0, 0.0) == pytest.approx(40 * DEG)
+    assert thrust_angle_error(0.0, -30 * DEG, 0.0, 10 * DEG) == pytest.approx(40 * DEG)
+    assert thrust_angle_error(30 * DEG, 0.0, 0.0, 30 * DEG) == pytest.approx(
+        math.acos(math.cos(30 * DEG) ** 2))
+
+
+def test_crash_check_config_refuses_bad_values() -> None:
+    with pytest.raises(ValueError, match="FS_CRASH_CHECK"):
+        CrashCheckConfig(enable=2)
+    with pytest.raises(ValueError, match="accel_max"):
+        CrashCheckConfig(accel_max=math.nan)
+
+
+def _texts(fw: Firmware, into: list[tuple[int, str]]) -> list[tuple[int, str]]:
+    into += fw.statustexts()
+    return into
+
+
+def test_held_level_on_the_ground_far_from_its_target_the_vehicle_disarms() -> None:
+    """STABILIZE with full roll stick and a throttle that unloads the legs but cannot lift:
+    the ground holds the airframe level, 45 deg from the target -> crash check."""
+    store = default_store()
+    store.set("ANGLE_MAX", 4500)
+    sim = InProcessSim(params=store)
+    fw = sim.firmware
+    assert sim.run_until(lambda s: fw.arm().ok, 20.0)
+    texts: list[tuple[int, str]] = []
+    for _ in range(30):  # 6 s
+        fw.manual_control(0.0, 1.0, 0.4, 0.0)  # roll stick right, throttle 0.8 x hover
+        sim.run_for(0.2)
+        _texts(fw, texts)
+        if not fw.arming.armed:
+            break
+    crash = [t for t in texts if t[1].startswith("Crash: Disarming")]
+    assert crash and crash[0][0] == MAV_SEVERITY_EMERGENCY, texts
+    assert re.fullmatch(r"Crash: Disarming: AngErr=\d+>30, Accel=\d\.\d<3\.0", crash[0][1])
+    assert not fw.arming.armed and sim.world.outputs()[2] == 0.0
+
+
+def test_a_lean_within_30_deg_held_on_the_ground_is_no_crash() -> None:
+    sim = InProcessSim()
+    fw = sim.firmware
+    assert sim.run_until(lambda s: fw.arm().ok, 20.0)
+    for _ in range(30):
+        fw.manual_control(0.0, 0.8, 0.4, 0.0)  # 24 deg
+        sim.run_for(0.2)
+    assert fw.arming.armed and not any("Crash" in t for _, t in fw.statustexts())
+
+
