@@ -187,6 +187,8 @@ class Firmware:
         self._pilot_us = -PILOT_INPUT_TIMEOUT_US
         self.rc_channels: tuple[int, ...] = (0,) * 8
         self.landed = True
+        #: the land detector saw a touchdown since arming (AUTO then idles on the ground)
+        self.touched_down = False
         self.missions: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
         s = self.board.scheduler
         s.add_task("fast_loop", self.fast_period_us, self._fast_loop)
@@ -436,6 +438,7 @@ class Firmware:
         if status.disarm and self.arming.armed:
             self._disarm(f"Disarming: {status.disarm_reason}")
         elif self.landed and not was_landed:
+            self.touched_down = True
             self._text(MAV_SEVERITY_INFO, "Landed")
         target = self.attitude_loop_target
         error = 0.0 if target is None else thrust_angle_error(target.roll, target.pitch,
@@ -601,8 +604,12 @@ class Firmware:
                 return self.nav.attitude_target[4] <= 0.0
             return not self.nav.taking_off and (self.nav.target_alt or 0.0) <= nav.altitude + 0.2
         if mode == Mode.AUTO:
+            # ArduCopter's AUTO idles on the ground once landed (make_safe_ground_handling)
+            # unless a takeoff item is flying; ours also flies a first waypoint from the ground
+            # (ArduCopter needs a takeoff item), so only a touchdown after arming idles it.
             item = self.nav.current_item
-            return item is None or self.nav.mission_done
+            return (item is None or self.nav.mission_done
+                    or (self.touched_down and not self.nav.taking_off))
         return True
 
     # -- VehicleApi: commands ------------------------------------------------------------------
@@ -647,6 +654,7 @@ class Firmware:
         self.altitude.rezero()
         self._set_home_here(baro_zero=True)
         self.landed = True
+        self.touched_down = False
         self.nav.enter(self.modes.mode, self.nav_state())
         self._text(MAV_SEVERITY_INFO, "Arming motors")
         return ACCEPTED

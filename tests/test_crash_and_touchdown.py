@@ -1,6 +1,6 @@
 """After a touchdown it did not plan, the vehicle ends disarmed as ArduCopter's does: the crash
 check (more than 30 deg from the attitude target for 2 s while not accelerating -> "Crash:
-Disarming")."""
+Disarming"), AUTO idling on the ground after a touchdown and the DISARM_DELAY auto-disarm."""
 
 from __future__ import annotations
 
@@ -19,6 +19,8 @@ from firmware_emul.vehicle.crash_check import (
 )
 from firmware_emul.vehicle.modes import Mode
 from firmware_emul.vehicle.param_defs import default_store
+from firmware_emul.vehicle_api import MissionItem
+from tests.test_firmware_inputs import airborne
 
 DEG = math.pi / 180.0
 STEP_US = 20_000  # the land-detector task's period
@@ -113,3 +115,28 @@ def test_a_lean_within_30_deg_held_on_the_ground_is_no_crash() -> None:
     assert fw.arming.armed and not any("Crash" in t for _, t in fw.statustexts())
 
 
+@pytest.mark.slow
+def test_auto_touchdown_mid_mission_idles_and_disarms_after_disarm_delay() -> None:
+    """A waypoint 3 m below home (MSL frame): AUTO flies into the ground; once landed the
+    motors idle (ArduCopter's ground handling) and DISARM_DELAY (10 s) later it disarms."""
+    sim = airborne(altitude=4.0)
+    fw = sim.firmware
+    lat, lon, home_msl = fw.home
+    below = MissionItem(1, 0, 16, 0, 1, 0.0, 0.0, 0.0, 0.0, round((lat + 8e-5) * 1e7),
+                        round(lon * 1e7), home_msl - 3.0)
+    beyond = MissionItem(2, 3, 16, 0, 1, 0.0, 0.0, 0.0, 0.0, round((lat + 3e-4) * 1e7),
+                         round(lon * 1e7), 10.0)
+    home = MissionItem(0, 0, 16, 0, 1, 0.0, 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7),
+                       home_msl)
+    assert fw.set_mission(0, [home, below, beyond]).ok
+    assert fw.set_mode(Mode.AUTO).ok
+    texts: list[tuple[int, str]] = []
+    assert sim.run_until(lambda s: fw.landed and fw.touched_down, 40.0), _texts(fw, texts)
+    landed_us = sim.t_us
+    sim.run_for(1.0)
+    assert fw.arming.armed and fw.motors == (fw.spin_arm,) * 4  # idling on the ground
+    assert sim.run_until(lambda s: not fw.arming.armed, 12.0)
+    assert 9.0 <= (sim.t_us - landed_us) / 1e6 <= 11.0
+    _texts(fw, texts)
+    assert (6, "Disarming: disarm delay") in texts
+    assert fw.modes.mode == Mode.AUTO and sim.world.outputs()[2] == 0.0
