@@ -458,6 +458,8 @@ class Firmware:
             self.gcs_failsafe.check(now, mode, armed, landed, pos_ok),
             self.battery_failsafe.check(now, self.battery_voltage, self.consumed_mah, armed,
                                         landed, pos_ok) if self._battery_t_us is not None else None,
+            self.battery_failsafe.check_empty(self.battery_voltage, self.consumed_mah)
+            if self._battery_t_us is not None else None,
             self.sensor_failsafe.check(now, self.last_sensor_us, armed, landed),
             self._fence_check(armed, landed, pos_ok),
             self._pilot_check(armed, landed),

@@ -12,6 +12,7 @@ from __future__ import annotations
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
@@ -134,6 +135,19 @@ def physics_name(link: UdpFirmwareLink | ShmFirmwareLink) -> str:
     return f"{link.physics[0]}:{link.physics[1]}"
 
 
+CONSOLE_SEVERITY_MAX = 2
+"""The vehicle's messages of this MAV_SEVERITY or more serious (EMERGENCY 0, ALERT 1, CRITICAL
+2: failsafes, a crash, an empty battery, pre-arm failures) are also printed on the console."""
+
+
+def console_printer(err: TextIO) -> Callable[[int, str], None]:
+    """A STATUSTEXT observer that prints the serious ones as ``firmware-emul: TEXT``."""
+    def show(severity: int, text: str) -> None:
+        if severity <= CONSOLE_SEVERITY_MAX:
+            print(f"firmware-emul: {text}", file=err, flush=True)
+    return show
+
+
 def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
                  err: TextIO | None = None) -> int:
     """Run the firmware process; return its exit code (see the EXIT_ constants)."""
@@ -161,6 +175,7 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
         tlog = TlogWriter(Path(options.log_dir)) if options.log_dir else None
         server = MavlinkServer(firmware, params, build_links(options, endpoints), firmware.sysid,
                                tlog=tlog, signing_key_file=options.signing_key_file)
+        server.observe_statustexts(console_printer(err))
         print(ready_line(firmware.sysid, server.links), file=out, flush=True)
         return _serve(firmware, link, server, options, err)
     except KeyboardInterrupt:

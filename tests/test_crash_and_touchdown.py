@@ -1,15 +1,18 @@
 """After a touchdown it did not plan, the vehicle ends disarmed as ArduCopter's does: the crash
 check (more than 30 deg from the attitude target for 2 s while not accelerating -> "Crash:
-Disarming"), AUTO idling on the ground after a touchdown and the DISARM_DELAY auto-disarm."""
+Disarming"), AUTO idling on the ground after a touchdown and the DISARM_DELAY auto-disarm; an
+empty battery is reported (STATUSTEXT CRITICAL, and the firmware process's console)."""
 
 from __future__ import annotations
 
+import io
 import math
 import re
 
 import pytest
 
 from firmware_emul.firmware import Firmware
+from firmware_emul.process import console_printer
 from firmware_emul.sim import InProcessSim
 from firmware_emul.vehicle.crash_check import (
     MAV_SEVERITY_EMERGENCY,
@@ -17,9 +20,12 @@ from firmware_emul.vehicle.crash_check import (
     CrashCheckConfig,
     thrust_angle_error,
 )
+from firmware_emul.vehicle.failsafe import BatteryFailsafe, BatteryFailsafeConfig
 from firmware_emul.vehicle.modes import Mode
 from firmware_emul.vehicle.param_defs import default_store
 from firmware_emul.vehicle_api import MissionItem
+from sitl.battery import BatteryParams
+from sitl.world import WorldConfig
 from tests.test_firmware_inputs import airborne
 
 DEG = math.pi / 180.0
@@ -77,6 +83,27 @@ def test_crash_check_config_refuses_bad_values() -> None:
         CrashCheckConfig(enable=2)
     with pytest.raises(ValueError, match="accel_max"):
         CrashCheckConfig(accel_max=math.nan)
+
+
+def test_battery_empty_reported_once() -> None:
+    monitor = BatteryFailsafe(BatteryFailsafeConfig(capacity_mah=1000.0))
+    assert monitor.check_empty(13.0, 999.0) is None and not monitor.empty
+    event = monitor.check_empty(12.61, 1000.4)
+    assert event is not None and event.severity == 2 and event.mode is None
+    assert event.message == "Battery 1 is empty: 12.61 V, 1000 mAh used of 1000 mAh"
+    assert monitor.check_empty(12.5, 1100.0) is None and monitor.empty
+    assert BatteryFailsafe(BatteryFailsafeConfig(capacity_mah=0.0)).check_empty(1, 9e9) is None
+
+
+def test_console_shows_the_serious_messages_only() -> None:
+    err = io.StringIO()
+    show = console_printer(err)
+    show(2, "Battery 1 is empty: 12.61 V, 5000 mAh used of 5000 mAh")
+    show(0, "Crash: Disarming: AngErr=45>30, Accel=0.0<3.0")
+    show(6, "Landed")
+    assert err.getvalue().splitlines() == [
+        "firmware-emul: Battery 1 is empty: 12.61 V, 5000 mAh used of 5000 mAh",
+        "firmware-emul: Crash: Disarming: AngErr=45>30, Accel=0.0<3.0"]
 
 
 def _texts(fw: Firmware, into: list[tuple[int, str]]) -> list[tuple[int, str]]:
@@ -140,3 +167,38 @@ def test_auto_touchdown_mid_mission_idles_and_disarms_after_disarm_delay() -> No
     _texts(fw, texts)
     assert (6, "Disarming: disarm delay") in texts
     assert fw.modes.mode == Mode.AUTO and sim.world.outputs()[2] == 0.0
+
+
+@pytest.mark.slow
+def test_a_flat_battery_in_auto_is_reported_empty() -> None:
+    """A soak at 15 m/s on a 0.3 Ah pack with ArduPilot's failsafe defaults (no action): the
+    vehicle reports the empty pack once, then the low and critical voltages, and flies on in
+    AUTO (the defaults take no action)."""
+    store = default_store()
+    store.set("BATT_CAPACITY", 300)
+    store.set("WPNAV_SPEED", 1500)
+    world = WorldConfig(dynamics="rigid-body", battery=BatteryParams(capacity_ah=0.3))
+    sim = airborne(store, altitude=10.0, world=world)
+    fw = sim.firmware
+    lat, lon, _ = fw.home
+    items = [MissionItem(0, 0, 16, 0, 1, 0.0, 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7),
+                         0.0)]
+    for seq in range(1, 40):
+        north = 60.0 if seq % 2 else -60.0
+        items.append(MissionItem(seq, 3, 16, 0, 1, 0.0, 0.0, 0.0, 0.0,
+                                 round((lat + north / 111_320.0) * 1e7), round(lon * 1e7), 10.0))
+    assert fw.set_mission(0, items).ok
+    assert fw.set_mode(Mode.AUTO).ok
+    texts: list[tuple[int, str]] = []
+
+    def said(start: str) -> list[tuple[int, str]]:
+        return [t for t in texts if t[1].startswith(start)]
+
+    assert sim.run_until(lambda s: bool(_texts(fw, texts) and said("Battery 1 is empty")), 120.0)
+    assert sim.world.battery.state.remaining_fraction < 0.05  # the pack is about empty
+    assert sim.run_until(lambda s: bool(_texts(fw, texts) and said("Failsafe: battery crit")),
+                         60.0)
+    assert len(said("Battery 1 is empty")) == 1 and said("Battery 1 is empty")[0][0] == 2
+    assert said("Battery 1 is empty")[0][1].endswith("mAh used of 300 mAh")
+    assert said("Failsafe: battery low")[0][1].endswith("no action")
+    assert fw.modes.mode == Mode.AUTO

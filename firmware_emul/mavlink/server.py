@@ -55,6 +55,7 @@ class Source:
 
 Handler = Callable[[MAVLinkMessage, Source], None]
 TelemetryObserver = Callable[[Telemetry], None]
+StatustextObserver = Callable[[int, str], None]
 
 
 def finite(*values: float) -> bool:
@@ -99,6 +100,7 @@ class MavlinkServer:
         self._parsers: dict[tuple[int, Peer], MAVLink] = {}
         self._telemetry: Telemetry | None = None
         self._telemetry_observers: list[TelemetryObserver] = []
+        self._statustext_observers: list[StatustextObserver] = []
         self._statustext_id = 0
         self._last_statustext: tuple | None = None
 
@@ -137,6 +139,8 @@ class MavlinkServer:
         self.missions.tick(self.now_us)
         for severity, text in self.vehicle.statustexts():
             self.statustext(severity, text)
+            for observer in self._statustext_observers:
+                observer(severity, text)
 
     def close(self) -> None:
         """Store the signing clock; close every link and the log."""
@@ -275,6 +279,11 @@ class MavlinkServer:
             for observer in self._telemetry_observers:
                 observer(self._telemetry)
         return self._telemetry
+
+    def observe_statustexts(self, observer: StatustextObserver) -> None:
+        """Call ``observer(severity, text)`` for every message of the vehicle's own (failsafes,
+        crash, battery), as it is sent (the firmware process prints the serious ones)."""
+        self._statustext_observers.append(observer)
 
     def observe_telemetry(self, observer: TelemetryObserver) -> None:
         """Call ``observer(telemetry)`` every time a snapshot is built (mode/arm changes,

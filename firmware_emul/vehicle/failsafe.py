@@ -253,6 +253,25 @@ class BatteryFailsafe:
         self._level = BATTERY_OK
         self._low_since_us: int | None = None
         self._critical_since_us: int | None = None
+        self._empty = False
+
+    @property
+    def empty(self) -> bool:
+        """The pack's capacity has been used up (latched)."""
+        return self._empty
+
+    def check_empty(self, voltage: float, consumed_mah: float) -> FailsafeEvent | None:
+        """Once, when the consumed charge reaches BATT_CAPACITY (0 = unknown capacity: never):
+        a CRITICAL "Battery 1 is empty" report. It takes no action of its own (the low and
+        critical failsafes act as configured)."""
+        c = self._config
+        if self._empty or c.capacity_mah <= 0.0 or consumed_mah < c.capacity_mah:
+            return None
+        self._empty = True
+        return FailsafeEvent(
+            "BATTERY", True, FailsafeAction.NONE,
+            f"Battery 1 is empty: {voltage:.2f} V, {consumed_mah:.0f} mAh used of "
+            f"{c.capacity_mah:.0f} mAh", MAV_SEVERITY_CRITICAL)
 
     @property
     def level(self) -> int:
