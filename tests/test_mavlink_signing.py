@@ -293,3 +293,14 @@ def test_key_file_with_timestamp_formats(tmp_path) -> None:
     text.write_text(f"{KEY.hex()} soon\n")
     with pytest.raises(ValueError, match="text.key.*decimal timestamp"):
         load_signing_file(text)
+
+
+def test_outgoing_timestamp_never_behind_the_last_accepted(rig: Rig) -> None:
+    ahead = signing_timestamp(0) + GCS_AHEAD
+    rig.server.receive_bytes(0, ("127.0.0.1", 1), _arm_frame(_gcs_packer(KEY, ahead)))
+    assert len(rig.vehicle.called("arm")) == 1
+    rig.gcs.setup_signing(KEY, sign_outgoing=False, initial_timestamp=ahead)
+    beat = rig.run_until(lambda m: m.get_type() == "HEARTBEAT", max_ticks=600)[0]
+    assert beat._signed  # the client, a year ahead, accepted it as a new stream
+    stamp = int.from_bytes(bytes(beat.get_msgbuf())[-12:-6], "little")
+    assert stamp >= ahead and rig.server.signing.clock() > ahead
