@@ -202,3 +202,43 @@ def test_a_flat_battery_in_auto_is_reported_empty() -> None:
     assert said("Battery 1 is empty")[0][1].endswith("mAh used of 300 mAh")
     assert said("Failsafe: battery low")[0][1].endswith("no action")
     assert fw.modes.mode == Mode.AUTO
+
+
+def _disarms_after_touchdown(sim: InProcessSim, keep_going) -> tuple[float, list]:
+    """Run until landed, then until disarmed; (seconds from landing to the disarm, texts)."""
+    fw = sim.firmware
+    texts: list[tuple[int, str]] = []
+    for _ in range(400):  # 40 s
+        keep_going()
+        sim.run_for(0.1)
+        _texts(fw, texts)
+        if fw.landed:
+            break
+    assert fw.landed and fw.arming.armed, texts
+    landed_us = sim.t_us
+    while fw.arming.armed and sim.t_us - landed_us < 15_000_000:
+        keep_going()
+        sim.run_for(0.1)
+    return (sim.t_us - landed_us) / 1e6, _texts(fw, texts)
+
+
+@pytest.mark.slow
+def test_guided_target_below_the_ground_lands_and_disarms_after_disarm_delay() -> None:
+    sim = airborne(altitude=4.0)
+    fw = sim.firmware
+    nav = fw.nav_state()
+    assert fw.set_position_target_ned(nav.north + 3.0, nav.east, 3.0).ok  # 3 m below home
+    seconds, texts = _disarms_after_touchdown(sim, lambda: None)
+    assert not fw.arming.armed and 9.5 <= seconds <= 10.5
+    assert (6, "Disarming: disarm delay") in texts and fw.modes.mode == Mode.GUIDED
+
+
+@pytest.mark.slow
+def test_loiter_with_the_throttle_down_lands_and_disarms_after_disarm_delay() -> None:
+    sim = airborne(altitude=4.0)
+    fw = sim.firmware
+    assert fw.set_mode(Mode.LOITER).ok
+    seconds, texts = _disarms_after_touchdown(
+        sim, lambda: fw.manual_control(0.0, 0.0, 0.0, 0.0))  # throttle stick at the bottom
+    assert not fw.arming.armed and 9.5 <= seconds <= 10.5
+    assert (6, "Disarming: disarm delay") in texts and fw.modes.mode == Mode.LOITER
