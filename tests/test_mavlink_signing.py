@@ -15,6 +15,7 @@ from firmware_emul.mavlink.server import MavlinkServer
 from firmware_emul.mavlink.signing import (
     BOOT_ADVANCE,
     MAX_STREAMS,
+    SAVE_LEASE,
     SigningFile,
     load_key,
     load_signing_file,
@@ -304,3 +305,23 @@ def test_outgoing_timestamp_never_behind_the_last_accepted(rig: Rig) -> None:
     assert beat._signed  # the client, a year ahead, accepted it as a new stream
     stamp = int.from_bytes(bytes(beat.get_msgbuf())[-12:-6], "little")
     assert stamp >= ahead and rig.server.signing.clock() > ahead
+
+
+def test_a_burst_of_frames_saves_the_clock_once_a_second_of_the_clients_clock(tmp_path) -> None:
+    key_file = tmp_path / "signing.key"
+    key_file.write_bytes(KEY)
+    rig = Rig(key_file=str(key_file))
+    try:
+        start = signing_timestamp(0) + GCS_AHEAD
+        packer = _gcs_packer(KEY, start)
+        for frame in range(50):  # 50 frames 20 ms apart on the client's clock
+            packer.signing.timestamp = start + frame * 2_000
+            rig.server.receive_bytes(0, ("127.0.0.1", 1), _arm_frame(packer))
+        assert len(rig.vehicle.called("arm")) == 50
+        # saved once, at the first frame, a lease of SAVE_LEASE ahead of it
+        assert load_signing_file(key_file).timestamp == start + SAVE_LEASE
+        packer.signing.timestamp = start + SAVE_LEASE
+        rig.server.receive_bytes(0, ("127.0.0.1", 1), _arm_frame(packer))
+        assert load_signing_file(key_file).timestamp == start + 2 * SAVE_LEASE
+    finally:
+        rig.close()

@@ -24,11 +24,12 @@ frame). Every outgoing frame (link_id = the link's index) carries it, so the veh
 timestamps are never behind the last one it accepted.
 
 Persistence: the key file holds the key and the latest signing timestamp (ArduPilot's
-SigningKey). The timestamp is written after every batch of bytes that raised the highest accepted
-timestamp, every SAVE_INTERVAL_US of simulated time, and when the server closes; at boot the clock
-starts at the stored timestamp + 60 s (ArduPilot's load_signing_key), so a restart never rewinds it:
-every frame accepted before the restart is then more than 60 s behind and refused, and a client
-that already follows our timestamps keeps accepting ours.
+SigningKey). The timestamp is written when a batch of received bytes raised the highest
+accepted timestamp to the stored one (storing it plus SAVE_LEASE), every SAVE_INTERVAL_US of
+simulated time, and when the server closes; at boot the clock starts at the stored timestamp +
+60 s (ArduPilot's load_signing_key), so a restart never rewinds it: every frame accepted before
+the restart, even one killed without a clean shutdown, is then more than 60 s behind and refused,
+and a client that already follows our timestamps keeps accepting ours.
 
 Key file formats (``load_signing_file``): 32 raw bytes (the key; timestamp 0), 40 raw bytes
 (the key, then the timestamp as a little-endian uint64), or 64 hexadecimal characters,
@@ -70,6 +71,10 @@ MAX_STREAMS = 16
 """Streams tracked at once (MAVLINK_MAX_SIGNING_STREAMS)."""
 SAVE_INTERVAL_US = 30_000_000
 """The clock is also written to the key file this often [us of simulated time] (ArduPilot: 30 s)."""
+SAVE_LEASE = 100_000
+"""A save that an accepted timestamp T triggers stores at least T + this [10 us] (1 s): a client
+sending many frames a second then causes about one write per second of its clock, and every
+frame accepted before a crash stays older than the stored value."""
 _TIMESTAMP = struct.Struct("<Q")
 
 
@@ -321,15 +326,16 @@ class SigningService:
             return
         self._raise_clock(self.streams.clock)
         if self.streams.accepted_max >= self._saved:
-            self.save()
+            self.save(self.streams.accepted_max + SAVE_LEASE)
 
-    def save(self) -> None:
-        """Write the key and the clock to the key file (when one is configured); a failure is
-        counted ``signing_save_error``."""
+    def save(self, at_least: int = 0) -> None:
+        """Write the key and the clock (at least ``at_least``, and above every accepted
+        timestamp) to the key file when one is configured; a failure is counted
+        ``signing_save_error``."""
         key = self.streams.key
         if key is None or self._key_file is None:
             return
-        stamp = max(self.clock(), self.streams.accepted_max + 1)
+        stamp = max(self.clock(), self.streams.accepted_max + 1, at_least)
         try:
             save_signing_file(self._key_file, SigningFile(key, stamp, self._text_file))
         except OSError:
