@@ -10,7 +10,7 @@ at their own rates, and the tasks below run at theirs:
 | drivers | their device rates | IMU FIFO (500 Hz), baro, compass, GPS, battery monitor |
 | fast_loop | SCHED_LOOP_RATE (500 Hz) | estimators, setpoint, attitude/altitude loops, mixer |
 | position | 50 Hz | horizontal position controller (lean angles) |
-| land_detector | 50 Hz | landed state and auto-disarm |
+| land_detector | 50 Hz | landed state, auto-disarm and the crash check |
 | failsafes | 10 Hz | GCS, battery and sensor-link monitors |
 
 ``Firmware`` implements ``vehicle_api.VehicleApi`` for the MAVLink layer and
@@ -55,6 +55,12 @@ from firmware_emul.logger.onboard import (
 )
 from firmware_emul.logger.storage import LogStorage
 from firmware_emul.vehicle.arming import Arming, ArmingConfig, PrearmInputs
+from firmware_emul.vehicle.crash_check import (
+    MAV_SEVERITY_EMERGENCY,
+    CrashCheck,
+    CrashCheckConfig,
+    thrust_angle_error,
+)
 from firmware_emul.vehicle.failsafe import (
     BatteryFailsafe,
     BatteryFailsafeConfig,
@@ -168,6 +174,7 @@ class Firmware:
         self.modes = ModeManager()
         self.arming = Arming()
         self.land_detector = LandDetector()
+        self.crash_check = CrashCheck()
         self.gcs_failsafe = GcsFailsafe()
         self.battery_failsafe = BatteryFailsafe()
         self.sensor_failsafe = SensorLinkFailsafe()
@@ -185,6 +192,8 @@ class Firmware:
         self.setpoint = Setpoint(0.0, 0.0, 0.0)
         self.thrust_target = ThrustDemand(0.0, 0.0, 0.0)
         self.torque = TorqueDemand(0.0, 0.0, 0.0, (0.0, 0.0, 0.0))
+        #: the roll and pitch the attitude loop was last asked for (None: resting, no target)
+        self.attitude_loop_target: AttitudeTarget | None = None
         self._touchdown_s = 0.0
         self._position_lost = False
         self.last_sensor_us: int | None = None
@@ -201,6 +210,8 @@ class Firmware:
         self._pilot_us = -PILOT_INPUT_TIMEOUT_US
         self.rc_channels: tuple[int, ...] = (0,) * 8
         self.landed = True
+        #: the land detector saw a touchdown since arming (AUTO then idles on the ground)
+        self.touched_down = False
         self.missions: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
         s = self.board.scheduler
         s.add_task("fast_loop", self.fast_period_us, self._fast_loop)
@@ -273,6 +284,7 @@ class Firmware:
         self.ahrs.gains = self._ahrs_gains()
         self.arming.set_config(ArmingConfig.from_params(p))
         self.land_detector.set_config(LandDetectorConfig.from_params(p))
+        self.crash_check.set_config(CrashCheckConfig.from_params(p))
         self.gcs_failsafe.set_config(GcsFailsafeConfig.from_params(p))
         self.battery_failsafe.set_config(BatteryFailsafeConfig.from_params(p))
         self.sensor_failsafe.set_config(SensorFailsafeConfig.from_params(p))
@@ -385,8 +397,10 @@ class Firmware:
             self.motors = (0.0, 0.0, 0.0, 0.0)
             self.attitude_ctl.reset()
             self.altitude_ctl.reset()
+            self.attitude_loop_target = None
             return
         if self.landed and self._throttle_zero(nav):
+            self.attitude_loop_target = None
             self.motors = (self.spin_arm,) * 4
             self.attitude_ctl.reset()
             self.altitude_ctl.reset()
@@ -425,11 +439,11 @@ class Firmware:
             hover = self.airframe.hover_thrust
             thrust = min(thrust, max(0.0, self.thrust_demand - hover * dt / TOUCHDOWN_SPOOL_S))
             self.attitude_ctl.reset()
-            torque = self.attitude_ctl.update(AttitudeTarget(att.roll, att.pitch, att.yaw),
-                                              att, dt, self.limits)
+            target = AttitudeTarget(att.roll, att.pitch, att.yaw)
         else:
-            torque = self.attitude_ctl.update(
-                AttitudeTarget(sp.roll, sp.pitch, sp.yaw, sp.yaw_rate), att, dt, self.limits)
+            target = AttitudeTarget(sp.roll, sp.pitch, sp.yaw, sp.yaw_rate)
+        self.attitude_loop_target = target
+        torque = self.attitude_ctl.update(target, att, dt, self.limits)
         self.torque = torque
         out = self.mixer.mix(thrust, torque.tx, torque.ty, torque.tz)
         self.limits = out.limit_rpy
@@ -471,7 +485,16 @@ class Firmware:
         if status.disarm and self.arming.armed:
             self._disarm(f"Disarming: {status.disarm_reason}")
         elif self.landed and not was_landed:
+            self.touched_down = True
             self._text(MAV_SEVERITY_INFO, "Landed")
+        target = self.attitude_loop_target
+        error = 0.0 if target is None else thrust_angle_error(target.roll, target.pitch,
+                                                              att.roll, att.pitch)
+        crash = self.crash_check.update(now, self.arming.armed, self.landed, self.modes.mode,
+                                        error, att.accel_ned)
+        if crash is not None:
+            self._text(MAV_SEVERITY_EMERGENCY, crash)
+            self._disarm("Disarming: crash", force=True)
 
     def _failsafes(self) -> None:
         now = self.now_us
@@ -482,6 +505,8 @@ class Firmware:
             self.gcs_failsafe.check(now, mode, armed, landed, pos_ok),
             self.battery_failsafe.check(now, self.battery_voltage, self.consumed_mah, armed,
                                         landed, pos_ok) if self._battery_t_us is not None else None,
+            self.battery_failsafe.check_empty(self.battery_voltage, self.consumed_mah)
+            if self._battery_t_us is not None else None,
             self.sensor_failsafe.check(now, self.last_sensor_us, armed, landed),
             self._fence_check(armed, landed, pos_ok),
             self._pilot_check(armed, landed),
@@ -632,8 +657,12 @@ class Firmware:
                 return self.nav.attitude_target[4] <= 0.0
             return not self.nav.taking_off and (self.nav.target_alt or 0.0) <= nav.altitude + 0.2
         if mode == Mode.AUTO:
+            # ArduCopter's AUTO idles on the ground once landed (make_safe_ground_handling)
+            # unless a takeoff item is flying; ours also flies a first waypoint from the ground
+            # (ArduCopter needs a takeoff item), so only a touchdown after arming idles it.
             item = self.nav.current_item
-            return item is None or self.nav.mission_done
+            return (item is None or self.nav.mission_done
+                    or (self.touched_down and not self.nav.taking_off))
         return True
 
     # -- VehicleApi: commands ------------------------------------------------------------------
@@ -684,6 +713,7 @@ class Firmware:
         self.altitude.rezero()
         self._set_home_here(baro_zero=True)
         self.landed = True
+        self.touched_down = False
         self.nav.enter(self.modes.mode, self.nav_state())
         if self.logger is not None:
             self.logger.armed()

@@ -12,6 +12,7 @@ from __future__ import annotations
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
@@ -20,7 +21,7 @@ from firmware_emul.firmware import Firmware
 from firmware_emul.logger.storage import LogStorage
 from firmware_emul.mavlink.links import InstanceEndpoints, TcpServerLink, UdpOutLink
 from firmware_emul.mavlink.server import MavlinkServer
-from firmware_emul.mavlink.signing import load_key
+from firmware_emul.mavlink.signing import load_signing_file
 from firmware_emul.mavlink.tlog import TlogWriter
 from firmware_emul.vehicle.param_defs import default_store
 from sitl.compiled import build_mode
@@ -59,7 +60,8 @@ class FirmwareOptions:
         log_dir: DIR/flight.tlog of every MAVLink message sent and received.
         dataflash_dir: the onboard DataFlash logs (NNNNNNNN.BIN, LASTLOG.TXT); relative
             paths are in the working directory, as ArduPilot SITL's ``logs``.
-        signing_key_file: a MAVLink 2 signing key (32 bytes raw or 64 hex digits).
+        signing_key_file: a MAVLink 2 signing key file (signing.py: the key, and the signing
+            timestamp the firmware stores in it and restores at start).
         connect_timeout_s: how long to wait for a physics to answer [s, wall].
         silence_report_s: physics silence after which it is reported [s, wall].
         give_up_s: physics silence after which the process exits [s, wall].
@@ -139,6 +141,19 @@ def physics_name(link: UdpFirmwareLink | ShmFirmwareLink) -> str:
     return f"{link.physics[0]}:{link.physics[1]}"
 
 
+CONSOLE_SEVERITY_MAX = 2
+"""The vehicle's messages of this MAV_SEVERITY or more serious (EMERGENCY 0, ALERT 1, CRITICAL
+2: failsafes, a crash, an empty battery, pre-arm failures) are also printed on the console."""
+
+
+def console_printer(err: TextIO) -> Callable[[int, str], None]:
+    """A STATUSTEXT observer that prints the serious ones as ``firmware-emul: TEXT``."""
+    def show(severity: int, text: str) -> None:
+        if severity <= CONSOLE_SEVERITY_MAX:
+            print(f"firmware-emul: {text}", file=err, flush=True)
+    return show
+
+
 def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
                  err: TextIO | None = None) -> int:
     """Run the firmware process; return its exit code (see the EXIT_ constants)."""
@@ -162,10 +177,13 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
             return EXIT_CONNECT
         if hello.sysid != firmware.sysid:
             firmware.params.set("SYSID_THISMAV", hello.sysid)
-        key = load_key(options.signing_key_file) if options.signing_key_file else None
+        if options.signing_key_file:
+            load_signing_file(options.signing_key_file)  # a missing or bad file stops here
         tlog = TlogWriter(Path(options.log_dir)) if options.log_dir else None
         server = MavlinkServer(firmware, params, build_links(options, endpoints), firmware.sysid,
-                               tlog=tlog, signing_key=key, logs=firmware.logger)
+                               tlog=tlog, signing_key_file=options.signing_key_file,
+                               logs=firmware.logger)
+        server.observe_statustexts(console_printer(err))
         print(ready_line(firmware.sysid, server.links), file=out, flush=True)
         return _serve(firmware, link, server, options, err)
     except KeyboardInterrupt:

@@ -17,6 +17,7 @@ Every counter is in ``stats`` (reason -> count).
 from __future__ import annotations
 
 import math
+import os
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -30,7 +31,7 @@ from firmware_emul.mavlink.links import Link, Peer
 from firmware_emul.mavlink.logs import LogTransferService
 from firmware_emul.mavlink.missions import MissionService
 from firmware_emul.mavlink.params import ParamService
-from firmware_emul.mavlink.signing import SigningService
+from firmware_emul.mavlink.signing import SigningService, load_signing_file
 from firmware_emul.mavlink.streams import StreamService
 from firmware_emul.mavlink.tlog import TlogWriter
 from firmware_emul.vehicle.params import ParamStore
@@ -57,6 +58,7 @@ class Source:
 
 Handler = Callable[[MAVLinkMessage, Source], None]
 TelemetryObserver = Callable[[Telemetry], None]
+StatustextObserver = Callable[[int, str], None]
 
 
 def finite(*values: float) -> bool:
@@ -77,7 +79,9 @@ class MavlinkServer:
         sysid: our MAVLink system id (1..255)
         tlog: optional telemetry log; every frame sent and received is written to it
         signing_key: optional 32-byte MAVLink 2 signing key active from the start
-        signing_key_file: where a key provisioned by SETUP_SIGNING is stored (optional)
+        signing_key_file: the key file (optional): its key and timestamp are restored at start
+            when it exists and no ``signing_key`` is given; the key and the signing clock are
+            stored in it (signing.py)
         logs: the vehicle's onboard logger, for log download (None: no onboard log)
     """
 
@@ -101,6 +105,7 @@ class MavlinkServer:
         self._parsers: dict[tuple[int, Peer], MAVLink] = {}
         self._telemetry: Telemetry | None = None
         self._telemetry_observers: list[TelemetryObserver] = []
+        self._statustext_observers: list[StatustextObserver] = []
         self._statustext_id = 0
         self._last_statustext: tuple | None = None
 
@@ -118,6 +123,8 @@ class MavlinkServer:
             self._handlers.update(service.handlers())
         if signing_key is not None:
             self.signing.set_key(signing_key)
+        elif signing_key_file is not None and os.path.exists(signing_key_file):
+            self.signing.restore(load_signing_file(signing_key_file))
 
     # --- the loop -----------------------------------------------------------------------
     def update(self, now_us: int) -> None:
@@ -139,9 +146,12 @@ class MavlinkServer:
         self.logs.tick(self.now_us)
         for severity, text in self.vehicle.statustexts():
             self.statustext(severity, text)
+            for observer in self._statustext_observers:
+                observer(severity, text)
 
     def close(self) -> None:
-        """Close every link and the log."""
+        """Store the signing clock; close every link and the log."""
+        self.signing.save()
         for link in self.links:
             link.close()
         if self.tlog is not None:
@@ -154,8 +164,7 @@ class MavlinkServer:
         key = (link_index, peer)
         parser = self._parsers.get(key)
         if parser is None:
-            parser = new_mavlink(self.sysid)
-            self.signing.configure(parser)
+            parser = self.signing.new_parser()
             self._parsers[key] = parser
         try:
             messages = parser.parse_buffer(data) or []
@@ -164,13 +173,14 @@ class MavlinkServer:
             parser.buf = bytearray()
             parser.buf_index = 0
             return
-        if messages and self.signing.enabled:
-            self.signing.adopt(parser)
+        if messages:
+            self.signing.accepted()
         for message in messages:
             if message.get_type() == "BAD_DATA":
                 reason = str(getattr(message, "reason", ""))
                 if reason == "Invalid signature":
-                    self.stats[self.signing.classify_rejection(bytes(message.get_msgbuf()))] += 1
+                    if self.signing.unsigned(bytes(message.get_msgbuf())):
+                        self.stats["signing_unsigned"] += 1
                 else:
                     self.stats["parse_error"] += 1
                 continue
@@ -260,9 +270,13 @@ class MavlinkServer:
         """A MAVLink object for building messages (``mav.x_encode(...)``)."""
         return self._packers[0] if self._packers else new_mavlink(self.sysid)
 
-    def mavlink_objects(self) -> list[MAVLink]:
-        """Every packer and parser (signing configures them all)."""
-        return [*self._packers, *self._parsers.values()]
+    def packers(self) -> list[MAVLink]:
+        """The packer of every link, in link order (signing configures them)."""
+        return self._packers
+
+    def parsers(self) -> list[MAVLink]:
+        """The parser of every peer (signing configures them)."""
+        return list(self._parsers.values())
 
     # --- telemetry ----------------------------------------------------------------------
     def telemetry(self) -> Telemetry:
@@ -272,6 +286,11 @@ class MavlinkServer:
             for observer in self._telemetry_observers:
                 observer(self._telemetry)
         return self._telemetry
+
+    def observe_statustexts(self, observer: StatustextObserver) -> None:
+        """Call ``observer(severity, text)`` for every message of the vehicle's own (failsafes,
+        crash, battery), as it is sent (the firmware process prints the serious ones)."""
+        self._statustext_observers.append(observer)
 
     def observe_telemetry(self, observer: TelemetryObserver) -> None:
         """Call ``observer(telemetry)`` every time a snapshot is built (mode/arm changes,
