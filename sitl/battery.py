@@ -207,6 +207,22 @@ class Battery:
         v0, v1 = self._pack_volts[i - 1], self._pack_volts[i]
         return v0 + (v1 - v0) * (soc - s0) / (s1 - s0)
 
+    def charge_for_voltage(self, voltage_v: float) -> float:
+        """The state of charge [0..1] whose open-circuit voltage is ``voltage_v`` [V] (the
+        inverse of open_circuit_voltage; voltages beyond the table read as its ends)."""
+        if not math.isfinite(voltage_v):
+            raise ValueError(f"battery voltage must be finite, got {voltage_v!r}")
+        volts = self._pack_volts
+        points = self._soc_points
+        if voltage_v <= volts[0]:
+            return points[0]
+        if voltage_v >= volts[-1]:
+            return points[-1]
+        i = bisect_right(volts, voltage_v)
+        v0, v1 = volts[i - 1], volts[i]
+        s0, s1 = points[i - 1], points[i]
+        return s0 + (s1 - s0) * (voltage_v - v0) / (v1 - v0)
+
     def electrical_power_w(self, rotor_speeds: tuple[float, ...], density_kgm3: float) -> float:
         """Electrical power the four drives draw at these rotor speeds [W] (no avionics)."""
         if density_kgm3 != self._density:

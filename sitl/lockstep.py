@@ -8,7 +8,9 @@ not depend on machine load or pacing.
 
 The controller is anything with ``handle(frame: SensorFrame) -> ActuatorFrame``: the emulated
 firmware in-process, or a transport that carries the frame to a firmware process. `sitl` knows
-nothing else of it.
+nothing else of it. An answer that carries SIM settings (the firmware's physical SIM_*
+parameters changed) is applied to the world when its commands are (``World.apply_sim_settings``),
+so a motor failure, wind or push takes effect at the same exchange as the commands with it.
 
 Pipelined (``pipelined=True``): sensor frame k is sent, the physics integrates the next
 interval with the answer to frame k - 1 while the firmware computes the answer to k, then
@@ -92,6 +94,8 @@ class Lockstep:
             answer = self.controller.handle(frame)
             self.commands = answer.motors
             self.armed = answer.armed
+            if answer.sim is not None:
+                world.apply_sim_settings(answer.sim)
         elif self._split:
             controller: SplitController = self.controller  # type: ignore[assignment]
             if self._in_flight:
@@ -107,6 +111,8 @@ class Lockstep:
     def _use(self, answer: ActuatorFrame) -> None:
         self.commands = answer.motors
         self.armed = answer.armed
+        if answer.sim is not None:
+            self.world.apply_sim_settings(answer.sim)
 
     def run_until(self, t_us: int) -> None:
         """Exchange until simulated time reaches t_us [us]."""

@@ -28,7 +28,17 @@ from sitl.geodesy import DEFAULT_HOME, Home, nwu_to_geodetic
 from sitl.ground import GroundContact, GroundParams
 from sitl.motors import MotorParams, Motors
 from sitl.params import PAPER, QuadParams
-from sitl.samples import ImuSample, SensorFrame, TruthSample
+from sitl.samples import (
+    SIM_BATTERY,
+    SIM_MOTORS,
+    SIM_SHOVE,
+    SIM_TWIST,
+    SIM_WIND,
+    ImuSample,
+    SensorFrame,
+    SimSettings,
+    TruthSample,
+)
 from sitl.sensors import (
     BaroModel,
     BaroParams,
@@ -42,7 +52,14 @@ from sitl.sensors import (
     PowerMeterModel,
     PowerMeterParams,
 )
-from sitl.wind import DiscreteGust, DrydenTurbulence, WindField, parse_turbulence, parse_wind
+from sitl.wind import (
+    DiscreteGust,
+    DrydenTurbulence,
+    WindField,
+    parse_turbulence,
+    parse_wind,
+    steady_wind,
+)
 
 Vec3 = tuple[float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
@@ -146,8 +163,14 @@ class World:
     def __init__(self, config: WorldConfig = WorldConfig()) -> None:
         self.config = c = config
         self.model = make_model(c.dynamics, c.quad, c.without)
-        # One seed, independent streams: turbulence on or off leaves the sensor noise alone.
-        turbulence_seed, sensor_seed = np.random.SeedSequence(c.seed).spawn(2)
+        # One seed, independent streams: turbulence on or off leaves the sensor noise alone,
+        # and SIM_WIND_TURB set in flight draws from a third stream of its own.
+        turbulence_seed, sensor_seed, sim_turbulence_seed = (
+            np.random.SeedSequence(c.seed).spawn(3))
+        self._sim_turbulence_rng = np.random.default_rng(sim_turbulence_seed)
+        # SIM_ENGINE_FAIL / SIM_ENGINE_MUL: the factor on each motor's command (None: no
+        # motor failed, the usual case, which costs the step one test).
+        self.engine_factors: tuple[float, float, float, float] | None = None
         on = c.additions
         self.motors = Motors(c.motors, enabled="motors" in on)
         self.ground = GroundContact(c.ground) if "ground" in on else None
@@ -214,6 +237,10 @@ class World:
         dt = c.dt
         battery = self.battery
         ratio = 1.0 if battery is None else battery.voltage_v / self._full_voltage_v
+        factors = self.engine_factors
+        if factors is not None:
+            commands = (commands[0] * factors[0], commands[1] * factors[1],
+                        commands[2] * factors[2], commands[3] * factors[3])
         self._advance(self.motors.step(commands, dt, ratio), dt)
         if c.sensors:
             self._sample_sensors()
@@ -421,6 +448,53 @@ class World:
                                   (*self.wind.gusts, gust))
         if self.drag is None:
             self.drag = BodyDrag(self.config.drag)
+
+    def apply_sim_settings(self, sim: SimSettings) -> None:
+        """Apply the groups of SIM_* settings that ``sim`` says changed (ArduPilot's
+        libraries/SITL meanings), from the world's current simulated time:
+
+        - motors: the failed motors' thrust is multiplied by SIM_ENGINE_MUL; the motors are
+          linear in speed and thrust goes with speed squared, so their command is scaled by
+          sqrt(SIM_ENGINE_MUL);
+        - wind: the steady wind becomes SIM_WIND_SPD from SIM_WIND_DIR, with Dryden
+          turbulence of intensity SIM_WIND_TURB (drawn from the world's third random
+          stream); scheduled gusts stay;
+        - shove / twist: a body-frame push of SIM_SHOVE_* m/s^2 (force = mass x it) or twist of
+          SIM_TWIST_* rad/s^2 (torque = inertia x it) for SIM_*_TIME ms, starting now;
+        - battery: the pack is recharged to the state of charge whose resting voltage is
+          SIM_BATT_VOLTAGE (without the battery addition: nothing).
+        """
+        groups = sim.groups
+        if groups & SIM_MOTORS:
+            if sim.engine_fail_mask & 0x0F:
+                scale = math.sqrt(sim.engine_mul)
+                mask = sim.engine_fail_mask
+                self.engine_factors = (scale if mask & 1 else 1.0, scale if mask & 2 else 1.0,
+                                       scale if mask & 4 else 1.0, scale if mask & 8 else 1.0)
+            else:
+                self.engine_factors = None
+        if groups & SIM_WIND:
+            steady = steady_wind(sim.wind_speed_mps, sim.wind_from_deg)
+            turbulence = None
+            if sim.wind_turbulence_mps > 0.0:
+                turbulence = DrydenTurbulence(sim.wind_turbulence_mps, self._sim_turbulence_rng,
+                                              self.config.dt)
+            gusts = self.wind.gusts if self.wind is not None else ()
+            self.wind = WindField(steady, turbulence, gusts)
+            if self.drag is None:
+                self.drag = BodyDrag(self.config.drag)
+        quad = self.config.quad
+        if groups & SIM_SHOVE and sim.shove_ms > 0:
+            ax, ay, az = sim.shove_frd
+            m = quad.m  # FRD -> FLU: (x, -y, -z)
+            self.add_impulse(Impulse(self.time_s, sim.shove_ms * 1e-3,
+                                     force_n=(m * ax, -m * ay, -m * az)))
+        if groups & SIM_TWIST and sim.twist_ms > 0:
+            px, py, pz = sim.twist_frd
+            self.add_impulse(Impulse(self.time_s, sim.twist_ms * 1e-3,
+                                     torque_nm=(quad.Ix * px, -quad.Iy * py, -quad.Iz * pz)))
+        if groups & SIM_BATTERY and self.battery is not None:
+            self.battery.reset(self.battery.charge_for_voltage(sim.battery_voltage_v))
 
     # -- views ----------------------------------------------------------------------------
 

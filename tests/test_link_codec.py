@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from sitl.link import codec
 from sitl.link.inprocess import InProcessLink
 from sitl.samples import (
+    SIM_GROUPS,
     ActuatorFrame,
     BaroSample,
     GpsSample,
@@ -21,6 +22,7 @@ from sitl.samples import (
     MagSample,
     PowerSample,
     SensorFrame,
+    SimSettings,
     TruthSample,
 )
 
@@ -39,8 +41,16 @@ frames = st.builds(
     SensorFrame, st.integers(0, 2**32 - 1), t_us, st.lists(imu_samples, max_size=8).map(tuple),
     st.none() | baro, st.none() | power, st.none() | gps, st.none() | mag, st.none() | truth,
 )
+finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e6, max_value=1e6)
+positive = st.floats(allow_nan=False, allow_infinity=False, min_value=0.0, max_value=1e6)
+sim_settings = st.builds(
+    SimSettings, st.integers(1, SIM_GROUPS), st.integers(0, 2**32 - 1),
+    st.floats(0.0, 1.0), positive, finite, positive, st.tuples(finite, finite, finite),
+    st.integers(0, 2**32 - 1), st.tuples(finite, finite, finite), st.integers(0, 2**32 - 1),
+    positive)
 actuators = st.builds(ActuatorFrame, st.integers(0, 2**32 - 1),
-                      st.tuples(any_float, any_float, any_float, any_float), st.booleans())
+                      st.tuples(any_float, any_float, any_float, any_float), st.booleans(),
+                      st.none() | sim_settings)
 
 
 def float_bits(value: object) -> object:
@@ -88,8 +98,38 @@ def test_sensor_frames_round_trip_bit_for_bit(frame: SensorFrame) -> None:
 @given(actuators)
 def test_actuator_frames_round_trip_bit_for_bit(answer: ActuatorFrame) -> None:
     data = codec.encode_actuators(answer)
-    assert len(data) == codec.HEADER_SIZE + codec.ACTUATORS_SIZE == 53
+    if answer.sim is None:
+        assert len(data) == codec.HEADER_SIZE + codec.ACTUATORS_SIZE == 54
+    else:
+        assert len(data) == codec.HEADER_SIZE + codec.ACTUATORS_SIZE + 100 == 154
     assert float_bits(codec.decode(data)) == float_bits(answer)
+
+
+HEADER_SIZE_PLUS_GROUPS = 20 + 34  # the SIM settings block starts after the groups byte
+
+
+def test_sim_settings_that_cannot_be_applied_are_refused_both_ways() -> None:
+    good = SimSettings(SIM_GROUPS, 1, 0.5, 3.0, 90.0, 1.0, (1.0, 0.0, 0.0), 500,
+                       (0.0, 0.0, 2.0), 300, 15.0)
+    data = codec.encode_actuators(ActuatorFrame(7, (0.5,) * 4, True, good))
+    assert codec.decode_actuators(data).sim == good
+    for bad, reason in ((good._replace(groups=0x20), "groups 0x20"),
+                        (good._replace(engine_mul=1.5), "thrust factor 1.5"),
+                        (good._replace(wind_speed_mps=math.nan), "not finite"),
+                        (good._replace(battery_voltage_v=-1.0), "negative")):
+        with pytest.raises(ValueError, match=reason):
+            codec.encode_actuators(ActuatorFrame(7, (0.5,) * 4, True, bad))
+        # the same block forged on the wire is dropped as malformed
+        raw = bytearray(data)
+        raw[HEADER_SIZE_PLUS_GROUPS - 1] = bad.groups
+        raw[HEADER_SIZE_PLUS_GROUPS:] = struct.pack(
+            "<I4d3dI3dId", bad.engine_fail_mask, bad.engine_mul, bad.wind_speed_mps,
+            bad.wind_from_deg, bad.wind_turbulence_mps, *bad.shove_frd, bad.shove_ms,
+            *bad.twist_frd, bad.twist_ms, bad.battery_voltage_v)
+        with pytest.raises(codec.DecodeError, match=reason) as error:
+            codec.decode(with_crc(bytes(raw)))
+        assert error.value.kind == "malformed"
+
 
 
 @settings(max_examples=100, deadline=None)
@@ -121,7 +161,7 @@ def test_long_text_is_truncated_on_a_character_boundary() -> None:
 def test_header_layout_byte_by_byte() -> None:
     data = codec.encode_sensors(typical_frame(), codec.FLAG_RESEND)
     magic, version, msg_type, flags, length, frame, crc = struct.unpack_from("<4sBBHIII", data)
-    assert (magic, version, msg_type, flags) == (b"HNLK", 1, codec.SENSORS, 1)
+    assert (magic, version, msg_type, flags) == (b"HNLK", 2, codec.SENSORS, 1)
     assert (length, frame) == (len(data) - 20, 7)
     assert crc == zlib.crc32(data[20:], zlib.crc32(data[:16]))
     # payload: t_us, n_imu, first IMU sample's time and gyro x, presence, baro pressure
@@ -158,8 +198,8 @@ def test_truncated_datagrams_are_refused_with_their_size() -> None:
 def test_payload_size_must_match_the_message() -> None:
     good = codec.encode_actuators(ActuatorFrame(1, (0.0, 0.0, 0.0, 0.0), False))
     short = bytearray(good[:-1])
-    short[8:12] = (32).to_bytes(4, "little")
-    with pytest.raises(codec.SizeMismatch, match=r"size 32 != 33 \(ACTUATORS payload\)"):
+    short[8:12] = (33).to_bytes(4, "little")
+    with pytest.raises(codec.SizeMismatch, match=r"size 33 != 34 \(ACTUATORS payload\)"):
         codec.decode(with_crc(bytes(short)))
     # SENSORS claiming 3 IMU samples while carrying 2
     sensors = bytearray(codec.encode_sensors(typical_frame()))
@@ -176,7 +216,7 @@ def test_payload_size_must_match_the_message() -> None:
 def test_wrong_version_is_refused_with_both_versions() -> None:
     data = bytearray(codec.encode_sensors(typical_frame()))
     data[4] = 3
-    with pytest.raises(codec.VersionMismatch, match=r"version 3 != 1") as error:
+    with pytest.raises(codec.VersionMismatch, match=r"version 3 != 2") as error:
         codec.decode(with_crc(bytes(data)))
     assert error.value.version == 3 and error.value.kind == "version"
     assert isinstance(error.value, codec.LinkError)
@@ -211,7 +251,7 @@ def test_bad_magic_bad_crc_unknown_type_and_reserved_flags() -> None:
 
 def test_invalid_field_values_are_refused() -> None:
     answer = bytearray(codec.encode_actuators(ActuatorFrame(1, (0.0, 0.0, 0.0, 0.0), True)))
-    answer[-1] = 2
+    answer[-2] = 2  # the armed byte (the SIM settings groups byte follows it)
     with pytest.raises(codec.DecodeError, match="armed byte 2"):
         codec.decode(with_crc(bytes(answer)))
     sensors = bytearray(codec.encode_sensors(typical_frame()))

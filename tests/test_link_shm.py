@@ -132,7 +132,7 @@ def test_a_connect_of_another_version_is_refused_then_a_good_one_flies(
     physics = ShmPhysicsLink(seg, silence_timeout_s=SLACK)
     fd, buffer, words = _mapped(seg)
     stranger_out = Mailbox(buffer, words, TO_PHYSICS_OFFSET)
-    stranger_out.send(codec.encode_connect(codec.Connect("v2-firmware"), version=2))
+    stranger_out.send(codec.encode_connect(codec.Connect("v1-firmware"), version=1))
     from_physics = Mailbox(buffer, words, 64)
     answers: list = []
 
@@ -149,10 +149,10 @@ def test_a_connect_of_another_version_is_refused_then_a_good_one_flies(
         assert physics.connect(HELLO, SLACK) == "test-firmware"
     helper.join(SLACK)
     (header, bye), firmware = answers
-    assert bye == codec.Bye("physics speaks link protocol version 1, not 2")
-    assert header.version == 2
+    assert bye == codec.Bye("physics speaks link protocol version 2, not 1")
+    assert header.version == 1
     assert physics.stats.dropped == {"version": 1}
-    assert "version 2 != 1" in caplog.text
+    assert "version 1 != 2" in caplog.text
     Lockstep(World(CONFIG), physics).run_for(0.006)
     physics.close()
     assert firmware.join() == "stopped"
@@ -174,14 +174,14 @@ def test_a_hello_of_another_version_is_refused_by_the_firmware(seg: Path) -> Non
 
     thread = threading.Thread(target=connect)
     thread.start()
-    got = physics._receive(None)  # the CONNECT (the test plays a physics of version 2)
+    got = physics._receive(None)  # the CONNECT (the test plays a physics of version 1)
     assert got is not None and isinstance(got[1], codec.Connect)
-    physics._send(codec.encode_hello(HELLO, version=2))
+    physics._send(codec.encode_hello(HELLO, version=1))
     header, bye = physics._receive(None)  # type: ignore[misc]
     thread.join(SLACK)
     assert isinstance(result[0], codec.HandshakeRefused)
-    assert "speaks link protocol version 1, not 2" in str(result[0])
-    assert header.version == 2 and "version 1, not 2" in bye.reason
+    assert "speaks link protocol version 2, not 1" in str(result[0])
+    assert header.version == 1 and "version 2, not 1" in bye.reason
     link.close()
     physics.close()
 

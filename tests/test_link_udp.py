@@ -212,7 +212,7 @@ def test_a_connect_of_another_version_is_refused_with_a_reason_then_a_good_one_f
     stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     stranger.bind(LOOPBACK)
     stranger.settimeout(SLACK)
-    stranger.sendto(codec.encode_connect(codec.Connect("v2-firmware"), version=2),
+    stranger.sendto(codec.encode_connect(codec.Connect("v1-firmware"), version=1),
                     physics.address)
     good: list[FirmwareThread] = []
 
@@ -229,10 +229,10 @@ def test_a_connect_of_another_version_is_refused_with_a_reason_then_a_good_one_f
         assert physics.connect(HELLO, SLACK) == "test-firmware"
     helper.join(SLACK)
     firmware, bye, header = good
-    assert bye == codec.Bye("physics speaks link protocol version 1, not 2")
-    assert header.version == 2  # the BYE is written in the stranger's version
+    assert bye == codec.Bye("physics speaks link protocol version 2, not 1")
+    assert header.version == 1  # the BYE is written in the stranger's version
     assert physics.stats.dropped == {"version": 1}
-    assert "version 2 != 1" in caplog.text
+    assert "version 1 != 2" in caplog.text
     link = Lockstep(World(CONFIG), physics)
     link.run_for(0.006)
     physics.close()
@@ -246,21 +246,21 @@ def test_a_hello_of_another_version_is_refused_by_the_firmware_with_a_reason() -
     fake_physics.settimeout(SLACK)
     got: list[object] = []
 
-    def speak_version_2() -> None:
+    def speak_version_1() -> None:
         data, addr = fake_physics.recvfrom(65536)
         got.append(codec.decode(data))
-        fake_physics.sendto(codec.encode_hello(HELLO, version=2), addr)
+        fake_physics.sendto(codec.encode_hello(HELLO, version=1), addr)
         got.append(codec.decode_with_header(fake_physics.recvfrom(65536)[0]))
 
-    helper = threading.Thread(target=speak_version_2)
+    helper = threading.Thread(target=speak_version_1)
     helper.start()
     link = UdpFirmwareLink(fake_physics.getsockname(), name="fw-v1")
-    with pytest.raises(codec.HandshakeRefused, match="speaks link protocol version 1, not 2"):
+    with pytest.raises(codec.HandshakeRefused, match="speaks link protocol version 2, not 1"):
         link.connect(SLACK)
     helper.join(SLACK)
     (header, bye) = got[1]  # type: ignore[misc]
     assert got[0] == codec.Connect("fw-v1")
-    assert header.version == 2 and "version 1, not 2" in bye.reason
+    assert header.version == 1 and "version 2, not 1" in bye.reason
     assert link.stats.dropped == {"version": 1}
     link.close()
     fake_physics.close()

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from sitl.samples import (
+    SIM_GROUPS,
     ActuatorFrame,
     BaroSample,
     GpsSample,
@@ -32,11 +33,13 @@ from sitl.samples import (
     MagSample,
     PowerSample,
     SensorFrame,
+    SimSettings,
     TruthSample,
 )
 
-#: Protocol version this codec speaks (header byte 4).
-PROTOCOL_VERSION = 1
+#: Protocol version this codec speaks (header byte 4). Version 2 added the SIM settings
+#: block to ACTUATORS (docs/link-protocol.md, "Versions").
+PROTOCOL_VERSION = 2
 MAGIC = b"HNLK"
 
 # Message types (header byte 5).
@@ -77,7 +80,10 @@ _POWER = struct.Struct("<q2d")  # t_us, voltage, current
 _GPS = struct.Struct("<q9dBB")  # t_us, lat, lon, alt, vel NED, h/v/s acc, fix, sats
 _MAG = struct.Struct("<q3d")  # t_us, field xyz
 _TRUTH = struct.Struct("<q12d")  # t_us, roll, pitch, yaw, p, q, r, lat, lon, alt, vel NED
-_ACTUATORS = struct.Struct("<4dB")  # motors 1..4, armed
+_ACTUATORS = struct.Struct("<4dBB")  # motors 1..4, armed, SIM settings groups
+# engine fail mask, engine mul, wind speed, wind from, turbulence, shove xyz, shove ms,
+# twist xyz, twist ms, battery voltage
+_SIM_SETTINGS = struct.Struct("<I4d3dI3dId")
 _HELLO = struct.Struct("<HQII4dB")  # instance, seed, dt_us, exchange_us, home x4, sysid
 _ACCEPTED = struct.Struct("<B")
 _TEXT_LEN = struct.Struct("<B")
@@ -86,6 +92,7 @@ HEADER_SIZE = HEADER.size
 SENSORS_BASE_SIZE = _SENSORS_HEAD.size + _PRESENCE.size
 IMU_SAMPLE_SIZE = _IMU.size
 ACTUATORS_SIZE = _ACTUATORS.size
+SIM_SETTINGS_SIZE = _SIM_SETTINGS.size
 HELLO_SIZE = _HELLO.size
 _SLOW_SIZES = ((HAS_BARO, _BARO.size), (HAS_POWER, _POWER.size), (HAS_GPS, _GPS.size),
                (HAS_MAG, _MAG.size), (HAS_TRUTH, _TRUTH.size))
@@ -283,11 +290,38 @@ def encode_actuators(answer: ActuatorFrame, flags: int = 0) -> bytes:
     m = answer.motors
     if len(m) != 4:
         raise ValueError(f"ACTUATORS frame {answer.frame}: {len(m)} motor commands, expected 4")
+    sim = answer.sim
     try:
-        payload = _ACTUATORS.pack(m[0], m[1], m[2], m[3], 1 if answer.armed else 0)
+        payload = _ACTUATORS.pack(m[0], m[1], m[2], m[3], 1 if answer.armed else 0,
+                                  0 if sim is None else sim.groups)
+        if sim is not None:
+            problem = sim_settings_problem(sim)
+            if problem:
+                raise ValueError(problem)
+            payload += _SIM_SETTINGS.pack(
+                sim.engine_fail_mask, sim.engine_mul, sim.wind_speed_mps, sim.wind_from_deg,
+                sim.wind_turbulence_mps, *sim.shove_frd, sim.shove_ms, *sim.twist_frd,
+                sim.twist_ms, sim.battery_voltage_v)
     except struct.error as error:
         raise ValueError(f"ACTUATORS frame {answer.frame}: {error}") from None
     return _frame_message(ACTUATORS, answer.frame, payload, flags)
+
+
+def sim_settings_problem(sim: SimSettings) -> str | None:
+    """Why a SIM settings block cannot be applied (None if it can): no group or an unknown
+    group bit, a value that is not finite, a thrust factor outside [0, 1], a negative wind
+    speed, turbulence or battery voltage."""
+    if not sim.groups or sim.groups & ~SIM_GROUPS:
+        return f"SIM settings groups 0x{sim.groups:02x} are empty or unknown"
+    values = (sim.engine_mul, sim.wind_speed_mps, sim.wind_from_deg, sim.wind_turbulence_mps,
+              *sim.shove_frd, *sim.twist_frd, sim.battery_voltage_v)
+    if not all(math.isfinite(v) for v in values):
+        return f"SIM settings hold a value that is not finite: {sim!r}"
+    if not 0.0 <= sim.engine_mul <= 1.0:
+        return f"SIM engine thrust factor {sim.engine_mul!r} is outside [0, 1]"
+    if sim.wind_speed_mps < 0.0 or sim.wind_turbulence_mps < 0.0 or sim.battery_voltage_v < 0.0:
+        return f"SIM wind speed, turbulence or battery voltage is negative: {sim!r}"
+    return None
 
 
 def encode_hello(hello: Hello, flags: int = 0, version: int = PROTOCOL_VERSION) -> bytes:
@@ -425,11 +459,24 @@ def _decode_sensors(data: bytes, frame: int) -> SensorFrame:
 
 
 def _decode_actuators(data: bytes, frame: int) -> ActuatorFrame:
-    _check_size("ACTUATORS", len(data) - HEADER_SIZE, ACTUATORS_SIZE)
-    m1, m2, m3, m4, armed = _ACTUATORS.unpack_from(data, HEADER_SIZE)
+    n = len(data) - HEADER_SIZE
+    if n < ACTUATORS_SIZE:
+        _check_size("ACTUATORS", n, ACTUATORS_SIZE)
+    m1, m2, m3, m4, armed, groups = _ACTUATORS.unpack_from(data, HEADER_SIZE)
     if armed > 1:
         raise DecodeError(f"ACTUATORS armed byte {armed} is neither 0 nor 1")
-    return ActuatorFrame(frame, (m1, m2, m3, m4), armed == 1)
+    if not groups:  # every answer but the one after a SIM_* change
+        _check_size("ACTUATORS", n, ACTUATORS_SIZE)
+        return ActuatorFrame(frame, (m1, m2, m3, m4), armed == 1)
+    _check_size("ACTUATORS with SIM settings", n, ACTUATORS_SIZE + SIM_SETTINGS_SIZE)
+    (mask, mul, wind, wind_from, turbulence, sx, sy, sz, shove_ms, tx, ty, tz, twist_ms,
+     volts) = _SIM_SETTINGS.unpack_from(data, HEADER_SIZE + ACTUATORS_SIZE)
+    sim = SimSettings(groups, mask, mul, wind, wind_from, turbulence, (sx, sy, sz), shove_ms,
+                      (tx, ty, tz), twist_ms, volts)
+    problem = sim_settings_problem(sim)
+    if problem:
+        raise DecodeError(f"ACTUATORS: {problem}")
+    return ActuatorFrame(frame, (m1, m2, m3, m4), armed == 1, sim)
 
 
 def _decode_hello(data: bytes) -> Hello:
