@@ -56,7 +56,15 @@ from firmware_emul.vehicle.fence import Fence, FenceConfig, zones_from_items
 from firmware_emul.vehicle.land_detector import LandDetector, LandDetectorConfig, landed_state
 from firmware_emul.vehicle.modes import Mode, ModeManager, mode_info, system_status
 from firmware_emul.vehicle.param_defs import default_store
-from firmware_emul.vehicle.params import ParamStore
+from firmware_emul.vehicle.params import ParamStore, ParamValue
+from firmware_emul.vehicle.sim_params import (
+    PULSE_TIME_PARAMS,
+    SENSOR_PARAMS,
+    groups_set_at_boot,
+    physical_group,
+    sensor_faults,
+    sim_settings,
+)
 from firmware_emul.vehicle_api import (
     ACCEPTED,
     CommandOutcome,
@@ -78,6 +86,9 @@ CLIMB_RATE_MODES = (Mode.STABILIZE, Mode.ALT_HOLD, Mode.LOITER, Mode.GUIDED_NOGP
 
 #: Parameters only the MAVLink layer reads (stream rates): changing one rebuilds nothing here.
 MAVLINK_ONLY_PREFIXES = ("SR0_", "SR1_", "SR2_")
+#: ArduPilot's SITL parameters (vehicle.sim_params): they change the simulation, not the
+#: flight code.
+SIM_PREFIX = "SIM_"
 #: Parameters of the airframe, controllers and mixer: changing one rebuilds them.
 CONTROLLER_PREFIXES = ("ATC_", "PAP_", "PSC_", "FRAME_", "MOT_SPIN_MIN", "MOT_SPIN_MAX",
                        "PILOT_SPEED", "PILOT_ACCEL", "ANGLE_MAX", "WPNAV_SPEED")
@@ -179,6 +190,13 @@ class Firmware:
         self.rc_channels: tuple[int, ...] = (0,) * 8
         self.landed = True
         self.missions: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
+        # SIM_* parameters: groups of physical settings still to send to the physics, the
+        # simulated times at which a push or twist ends (its time parameter is then reset)
+        self._sim_groups_pending = groups_set_at_boot(self.params)
+        self._pulse_end_us: dict[str, int] = {}
+        self._baro_drift_start_us = start_us
+        self.rc_failed = bool(self.params.get("SIM_RC_FAIL"))
+        self.board.set_faults(sensor_faults(self.params, self._baro_drift_start_us))
         s = self.board.scheduler
         s.add_task("fast_loop", self.fast_period_us, self._fast_loop)
         s.add_task("position", 20_000, self._position_loop)
@@ -279,11 +297,39 @@ class Firmware:
         next boot, as on a real board."""
         if name.startswith(MAVLINK_ONLY_PREFIXES):
             return
+        if name.startswith(SIM_PREFIX):
+            self._sim_param_changed(name, value)
+            return
         if name.startswith(CONTROLLER_PREFIXES):
             self._build_controllers()
         self._apply_configs()
         if name == "WPNAV_SPEED":
             self.nav.set_speed(self.nav.limits.wpnav_speed)
+
+    def _sim_param_changed(self, name: str, value: ParamValue) -> None:
+        """A SIM_* parameter changed: a physical one is sent to the physics with the next
+        answer, a sensor one makes the board's chips fail or recover now."""
+        group = physical_group(name, value)
+        if group:
+            self._sim_groups_pending |= group
+            if name in PULSE_TIME_PARAMS:
+                self._pulse_end_us[name] = self.now_us + int(value) * 1000
+        if name in SENSOR_PARAMS:
+            if name == "SIM_BARO_DRIFT":
+                self._baro_drift_start_us = self.now_us
+            self.board.set_faults(sensor_faults(self.params, self._baro_drift_start_us))
+        if name == "SIM_RC_FAIL":
+            self.rc_failed = bool(value)
+        if value != self.params.definition(name).default:
+            self._text(MAV_SEVERITY_INFO, f"SIM: {name} {value}")
+
+    def _end_pulses(self) -> None:
+        """A push or twist that is over: its time parameter back to 0 (as ArduPilot)."""
+        now = self.now_us
+        for name, end_us in list(self._pulse_end_us.items()):
+            if now >= end_us:
+                del self._pulse_end_us[name]
+                self.params.set(name, 0)
 
     # -- the physics link ---------------------------------------------------------------------
 
@@ -300,6 +346,10 @@ class Firmware:
         if frame.truth is not None:
             self.truth = frame.truth
         self.board.step(frame)
+        if self._sim_groups_pending:
+            sim = sim_settings(self.params, self._sim_groups_pending)
+            self._sim_groups_pending = 0
+            return ActuatorFrame(frame.frame, self.motors, self.arming.armed, sim)
         return ActuatorFrame(frame.frame, self.motors, self.arming.armed)
 
     def idle(self, now_us: int) -> None:
@@ -427,6 +477,8 @@ class Firmware:
             self._text(MAV_SEVERITY_INFO, "Landed")
 
     def _failsafes(self) -> None:
+        if self._pulse_end_us:
+            self._end_pulses()
         now = self.now_us
         armed, landed = self.arming.armed, self.landed
         pos_ok = self.position_valid
@@ -769,14 +821,16 @@ class Firmware:
         return ACCEPTED
 
     def manual_control(self, x: float, y: float, z: float, r: float) -> None:
-        if not all(math.isfinite(v) for v in (x, y, z, r)):
-            return
+        if self.rc_failed or not all(math.isfinite(v) for v in (x, y, z, r)):
+            return  # SIM_RC_FAIL: the receiver gives no pulses
         clamp = lambda v, lo, hi: max(lo, min(hi, v))  # noqa: E731
         self.pilot = PilotInput(clamp(y, -1.0, 1.0), clamp(x, -1.0, 1.0), clamp(r, -1.0, 1.0),
                                 clamp(z, 0.0, 1.0))
         self._pilot_us = self.now_us
 
     def rc_override(self, channels: tuple[int, ...]) -> None:
+        if self.rc_failed:
+            return  # SIM_RC_FAIL: the receiver gives no pulses
         chans = list(self.rc_channels)
         for i, pwm in enumerate(channels[:8]):
             if pwm == 0:

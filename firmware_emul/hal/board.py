@@ -12,7 +12,9 @@
 order, oldest first); ``Board.step(frame)`` feeds and then runs the scheduler up to the
 frame's time. A chip can be left out (``BoardConfig(omit=frozenset({"ms5611"}))``): its bus
 position is then empty and its samples are dropped, so the driver's probe fails as on a board
-with a dead chip.
+with a dead chip. A chip can also fail in flight (``Board.set_faults``, ``hal.faults``): it
+drops off its bus, stops sampling, freezes or reads offset, and the drivers find out as they
+would on a real board.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from firmware_emul.hal.devices.ina226 import DEFAULT_SHUNT_OHM, Ina226
 from firmware_emul.hal.devices.mpu6000 import Mpu6000
 from firmware_emul.hal.devices.ms5611 import Ms5611, Ms5611Calibration
 from firmware_emul.hal.devices.ublox import UbloxGps, UbloxParams
+from firmware_emul.hal.faults import NO_FAULTS, SensorFaults
 from firmware_emul.hal.i2c import I2cBus
 from firmware_emul.hal.scheduler import Scheduler
 from firmware_emul.hal.serial import Uart
@@ -87,9 +90,29 @@ class Board:
             self.i2c.attach(INA226_ADDRESS, self.ina226)
         if self.hmc5883l is not None:
             self.i2c.attach(HMC5883L_ADDRESS, self.hmc5883l)
+        self.faults = NO_FAULTS
+
+    def set_faults(self, faults: SensorFaults) -> None:
+        """Make the chips fail (or recover) as ``faults`` says, from now on: a failed baro
+        or compass leaves its bus (and comes back on it when cleared)."""
+        if self.ms5611 is not None and faults.baro_disabled != self.faults.baro_disabled:
+            if faults.baro_disabled:
+                self.spi.detach(BARO_CS)
+            else:
+                self.spi.attach(BARO_CS, self.ms5611)
+        if self.hmc5883l is not None and faults.mag_failed != self.faults.mag_failed:
+            if faults.mag_failed:
+                self.i2c.detach(HMC5883L_ADDRESS)
+            else:
+                self.i2c.attach(HMC5883L_ADDRESS, self.hmc5883l)
+        self.faults = faults
 
     def feed(self, frame: SensorFrame) -> None:
-        """Give every sample of ``frame`` to its chip (omitted chips drop theirs)."""
+        """Give every sample of ``frame`` to its chip (omitted chips drop theirs; failing
+        ones do what ``self.faults`` says)."""
+        if self.faults is not NO_FAULTS:
+            self._feed_failing(frame)
+            return
         mpu = self.mpu6000
         if mpu is not None:
             for sample in frame.imu:
@@ -102,6 +125,22 @@ class Board:
             self.hmc5883l.feed(frame.mag)
         if frame.gps is not None and self.ublox is not None:
             self.ublox.feed(frame.gps)
+
+    def _feed_failing(self, frame: SensorFrame) -> None:
+        """``feed`` with sensor failures set (see hal.faults)."""
+        faults = self.faults
+        mpu = self.mpu6000
+        if mpu is not None and not faults.imu_stopped:
+            for sample in frame.imu:
+                mpu.feed(sample)
+        if frame.baro is not None and self.ms5611 is not None and not faults.baro_frozen:
+            self.ms5611.feed(faults.baro_sample(frame.baro))
+        if frame.power is not None and self.ina226 is not None:
+            self.ina226.feed(frame.power)
+        if frame.mag is not None and self.hmc5883l is not None:
+            self.hmc5883l.feed(frame.mag)
+        if frame.gps is not None and self.ublox is not None and not faults.gps_disabled:
+            self.ublox.feed(faults.gps_sample(frame.gps))
 
     def step(self, frame: SensorFrame) -> int:
         """Feed ``frame``, then run the scheduler to ``frame.t_us``; returns tasks run."""

@@ -54,6 +54,11 @@ class I2cBus:
             raise ValueError(f"{self.name}: address 0x{address:02X} already has a chip")
         self._chips[address] = chip
 
+    def detach(self, address: int) -> I2cChip | None:
+        """Take the chip off ``address`` (a chip that died: it no longer acknowledges);
+        returns it, or None if nothing was there."""
+        return self._chips.pop(address, None)
+
     def probe(self, address: int) -> bool:
         """True when a chip acknowledges ``address``."""
         _check_address(self.name, address)

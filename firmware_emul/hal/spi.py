@@ -45,6 +45,11 @@ class SpiBus:
             raise ValueError(f"{self.name}: chip select {cs} already has a chip")
         self._chips[cs] = chip
 
+    def detach(self, cs: int) -> SpiChip | None:
+        """Take the chip off chip select ``cs`` (a chip that died: its CS then reads the
+        floating MISO); returns it, or None if the CS was empty."""
+        return self._chips.pop(cs, None)
+
     def device(self, cs: int, name: str | None = None) -> SpiDevice:
         """The driver's handle on chip select ``cs`` (there may be no chip behind it)."""
         if not isinstance(cs, int) or cs < 0:

@@ -23,6 +23,8 @@ from firmware_emul.mavlink.heartbeat import (
     heartbeat_base_mode,
 )
 from firmware_emul.mavlink.streams import NAMES_BY_ID
+from firmware_emul.vehicle.params import ParamError
+from firmware_emul.vehicle.sim_params import TYPE_NAMES, UNIT_NAMES, failure_params
 from firmware_emul.vehicle_api import CommandOutcome, Result
 
 if TYPE_CHECKING:
@@ -45,6 +47,7 @@ CMD_SET_MESSAGE_INTERVAL = 511
 CMD_REQUEST_MESSAGE = 512
 CMD_REQUEST_PROTOCOL_VERSION = 519
 CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+CMD_INJECT_FAILURE = 420
 
 FORCE_ARM_MAGIC = 2989.0
 FORCE_DISARM_MAGIC = 21196.0
@@ -125,8 +128,9 @@ class CommandService:
             CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._request_capabilities,
             CMD_REQUEST_PROTOCOL_VERSION: self._unsupported,
             CMD_PREFLIGHT_REBOOT_SHUTDOWN: self._reboot,
+            CMD_INJECT_FAILURE: self._inject_failure,
         }
-        self._after_ack: list[tuple[MAVLinkMessage, Source]] = []
+        self._after_ack: list[tuple[MAVLinkMessage, Source | None]] = []
 
     @property
     def supported_commands(self) -> tuple[int, ...]:
@@ -349,6 +353,31 @@ class CommandService:
                 self._state_changed()
             return outcome
         return CommandOutcome(Result.UNSUPPORTED)
+
+    def _inject_failure(self, r: CommandRequest, source: Source) -> CommandOutcome:
+        """MAV_CMD_INJECT_FAILURE: param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3 instance
+        (0 all). Sets the SIM_* parameters of that failure (vehicle.sim_params), each
+        announced with PARAM_VALUE; UNSUPPORTED for a failure this vehicle cannot make."""
+        unit, kind, instance = r.params[0], r.params[1], r.params[2]
+        if math.isnan(instance):
+            instance = 0.0
+        if not (_ok_int(unit, 0, 255) and _ok_int(kind, 0, 255) and _ok_int(instance, 0, 255)):
+            return _denied(f"Inject failure: unit {unit!r}, type {kind!r}, instance "
+                           f"{instance!r} must be small integers")
+        store = self._server.params
+        values = failure_params(int(unit), int(kind), int(instance), store.values())
+        if values is None:
+            name = (f"{UNIT_NAMES.get(int(unit), f'unit {int(unit)}')} "
+                    f"{TYPE_NAMES.get(int(kind), f'type {int(kind)}')}")
+            return CommandOutcome(Result.UNSUPPORTED, f"Inject failure: {name} not supported")
+        try:
+            store.set_many(values)
+        except ParamError as exc:  # the table's values are in range; a guard, not a path
+            return CommandOutcome(Result.FAILED, f"Inject failure: {exc}")
+        for name in values:  # every link learns the new values, as after a PARAM_SET
+            self._after_ack.append((self._server.param_protocol.param_value(
+                store.index_of(name)), None))
+        return CommandOutcome(Result.ACCEPTED)
 
     # --- SET_MODE -----------------------------------------------------------------------
     def _on_set_mode(self, m: MAVLinkMessage, source: Source) -> None:

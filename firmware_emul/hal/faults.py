@@ -1,0 +1,89 @@
+"""Sensor failures injected on the board: what a failing chip does, set by ArduPilot's SITL
+parameters (libraries/SITL/SITL.cpp) while the vehicle flies.
+
+The physics knows nothing of these: the samples it sends are true to the world, and the
+board changes what its chips do with them, so the drivers see exactly what a real driver
+sees of a failing chip:
+
+- SIM_GPS_DISABLE = 1: the receiver sends nothing on its UART;
+- SIM_GPS_GLITCH_X, _Y [deg], _Z [m]: the fix is offset in latitude, longitude and altitude
+  (fix type and satellites stay);
+- SIM_BARO_DISABLE = 1: the MS5611 is off the SPI bus (its ADC reads 0: every read fails);
+- SIM_BARO_FREEZE = 1: every conversion reads the last pressure the membrane saw;
+- SIM_BARO_GLITCH [m], SIM_BARO_DRIFT [m/s]: the pressure reads as if the vehicle were that
+  much higher (the drift grows from when it was set);
+- SIM_MAG1_FAIL = 1: the HMC5883L is off the I2C bus (no ACK);
+- SIM_GYR_FAIL_MSK or SIM_ACC_FAIL_MSK bit 0: the MPU-6000 stops sampling, its FIFO no longer
+  fills (one FIFO carries both sensors, so either mask stops both).
+
+``Board.set_faults`` applies a ``SensorFaults``; ``Board.feed`` then transforms or drops the
+samples (one test per frame while no fault is set).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sitl.samples import BaroSample, GpsSample
+
+#: Specific gas constant of dry air [J/(kg K)] and standard gravity [m/s^2]: a pressure
+#: read "dh higher" is p exp(-g dh / (R T)) (the isothermal barometric formula over dh).
+R_AIR = 287.05287
+G0 = 9.80665
+
+
+@dataclass(frozen=True, slots=True)
+class SensorFaults:
+    """The sensor failures in effect (see the module docstring for each).
+
+    Attributes:
+        gps_disabled: the GPS sends nothing.
+        gps_glitch: (latitude [deg], longitude [deg], altitude [m]) added to every fix.
+        baro_disabled: the barometer is off its bus.
+        baro_frozen: the barometer keeps reading the last pressure it was fed.
+        baro_glitch_m: altitude offset [m] the pressure reads as.
+        baro_drift_mps: altitude drift rate [m/s] from ``baro_drift_start_us``.
+        baro_drift_start_us: simulated time the drift started from [us].
+        mag_failed: the compass is off its bus.
+        imu_stopped: the IMU's FIFO stops filling.
+    """
+
+    gps_disabled: bool = False
+    gps_glitch: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    baro_disabled: bool = False
+    baro_frozen: bool = False
+    baro_glitch_m: float = 0.0
+    baro_drift_mps: float = 0.0
+    baro_drift_start_us: int = 0
+    mag_failed: bool = False
+    imu_stopped: bool = False
+
+    @property
+    def any(self) -> bool:
+        """Whether any failure is set."""
+        return self != NO_FAULTS
+
+    def baro_offset_m(self, t_us: int) -> float:
+        """The altitude offset [m] the barometer reads at ``t_us``: glitch plus drift."""
+        return self.baro_glitch_m + self.baro_drift_mps * (t_us - self.baro_drift_start_us) * 1e-6
+
+    def baro_sample(self, sample: BaroSample) -> BaroSample:
+        """The pressure the chip measures with the glitch and drift applied."""
+        dh = self.baro_offset_m(sample.t_us)
+        if dh == 0.0:
+            return sample
+        temperature_k = sample.temperature_c + 273.15
+        return sample._replace(pressure_pa=sample.pressure_pa
+                               * math.exp(-G0 * dh / (R_AIR * temperature_k)))
+
+    def gps_sample(self, sample: GpsSample) -> GpsSample:
+        """The fix the receiver reports with the glitch applied."""
+        dlat, dlon, dalt = self.gps_glitch
+        if dlat == 0.0 and dlon == 0.0 and dalt == 0.0:
+            return sample
+        return sample._replace(lat_deg=sample.lat_deg + dlat, lon_deg=sample.lon_deg + dlon,
+                               alt_msl_m=sample.alt_msl_m + dalt)
+
+
+NO_FAULTS = SensorFaults()
