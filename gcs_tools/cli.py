@@ -31,6 +31,7 @@ from gcs_tools.connection import (
     Vehicle,
     check_param_name,
     connect,
+    failure_code,
     mode_number,
 )
 from gcs_tools.missionfiles import MissionFileError, read_mission, write_mission
@@ -99,6 +100,18 @@ def bounded_float(low: float, high: float) -> Callable[[str], float]:
         value = finite_float(text)
         if not low <= value <= high:
             raise argparse.ArgumentTypeError(f"must be in {low:g}..{high:g}: {text!r}")
+        return value
+    return parse
+
+
+def bounded_int(low: int, high: int) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be in {low}..{high}: {text!r}")
         return value
     return parse
 
@@ -367,6 +380,23 @@ def _attitude(v: Vehicle, a: argparse.Namespace) -> str:
             f"{t.pitch_deg:.1f} yaw {t.yaw_deg:.1f} deg, {_num(t.relative_alt_m, '.2f')} m")
 
 
+def _fail(v: Vehicle, a: argparse.Namespace) -> str:
+    v.inject_failure(a.unit, a.type, a.instance)
+    what = f"{a.unit.upper()}" + (f" {a.instance}" if a.instance else "")
+    return f"{what}: failure cleared" if a.type.upper() == "OK" else (
+        f"{what}: failure {a.type.upper()} injected")
+
+
+def failure_arg(kind: str) -> Callable[[str], str]:
+    def parse(text: str) -> str:
+        try:
+            failure_code(kind, text)
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(str(error)) from None
+        return text
+    return parse
+
+
 def register_actions(subparsers) -> None:
     common = common_options()
     p = subparsers.add_parser("arm", parents=[common], help="arm the motors")
@@ -410,6 +440,16 @@ def register_actions(subparsers) -> None:
                    help="give up after this long (default 120)")
     p.add_argument("--no-wait", action="store_true", help="return after the ACK")
     p.set_defaults(run=_action(_goto))
+
+    p = subparsers.add_parser("fail", parents=[common],
+                              help="inject or clear a failure (MAV_CMD_INJECT_FAILURE)")
+    p.add_argument("unit", type=failure_arg("unit"), metavar="UNIT",
+                   help="GPS, BARO, MAG, GYRO, ACCEL, MOTOR, RC_SIGNAL, ...")
+    p.add_argument("type", type=failure_arg("type"), metavar="TYPE",
+                   help="OFF, STUCK, ... or OK to clear")
+    p.add_argument("--instance", type=bounded_int(0, 255), default=0, metavar="N",
+                   help="which one: 0 all (default), 1 the first (a motor: 1..4)")
+    p.set_defaults(run=_action(_fail))
 
     p = subparsers.add_parser("attitude", parents=[common],
                               help="hold an attitude (SET_ATTITUDE_TARGET at 20 Hz)")

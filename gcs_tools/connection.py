@@ -58,6 +58,38 @@ GPS_FIX_NAMES = {0: "NO_GPS", 1: "NO_FIX", 2: "2D", 3: "3D", 4: "DGPS", 5: "RTK_
                  6: "RTK_FIXED", 7: "STATIC", 8: "PPP"}
 
 
+def _enum_names(enum: str, prefixes: tuple[str, ...]) -> dict[str, int]:
+    """The entries of a MAVLink enum by their names without ``prefixes`` (ENUM_END left out)."""
+    names: dict[str, int] = {}
+    for value, entry in mavlink.enums[enum].items():
+        if entry.name.endswith("_ENUM_END"):
+            continue
+        name = entry.name
+        for prefix in prefixes:
+            name = name.removeprefix(prefix)
+        names[name] = value
+    return names
+
+
+FAILURE_UNITS: dict[str, int] = _enum_names(
+    "FAILURE_UNIT", ("FAILURE_UNIT_SENSOR_", "FAILURE_UNIT_SYSTEM_"))
+"""MAV_CMD_INJECT_FAILURE units by short name: GYRO, ACCEL, MAG, BARO, GPS, ..., BATTERY,
+MOTOR, SERVO, AVOIDANCE, RC_SIGNAL, MAVLINK_SIGNAL."""
+FAILURE_TYPES: dict[str, int] = _enum_names("FAILURE_TYPE", ("FAILURE_TYPE_",))
+"""MAV_CMD_INJECT_FAILURE types: OK (clear), OFF, STUCK, GARBAGE, WRONG, SLOW, DELAYED,
+INTERMITTENT."""
+
+
+def failure_code(kind: str, text: str) -> int:
+    """The FAILURE_UNIT (``kind`` "unit") or FAILURE_TYPE ("type") number of a short name
+    (case-insensitive); ValueError naming the known ones."""
+    table = FAILURE_UNITS if kind == "unit" else FAILURE_TYPES
+    key = text.strip().upper()
+    if key not in table:
+        raise ValueError(f"unknown failure {kind} {text!r} (known: {', '.join(table)})")
+    return table[key]
+
+
 def mode_number(name: str) -> int:
     """ArduCopter custom_mode of a mode name (case-insensitive) or of a number given as text."""
     key = name.strip().upper()
@@ -421,6 +453,17 @@ class Vehicle:
                     raise
                 self.pump(1.0)
         self.wait_until(lambda t: t.armed is True, self.timeout, "the heartbeat to show armed")
+
+    def inject_failure(self, unit: str, failure_type: str, instance: int = 0) -> None:
+        """MAV_CMD_INJECT_FAILURE (what MAVSDK's failure plugin sends): ``unit`` and
+        ``failure_type`` by short name (FAILURE_UNITS, FAILURE_TYPES; OK clears it),
+        ``instance`` 0 = all, n = the n-th. CommandRefused when the vehicle cannot make it
+        (UNSUPPORTED)."""
+        if isinstance(instance, bool) or not isinstance(instance, int) or instance < 0:
+            raise ValueError(f"failure instance must be an integer >= 0, got {instance!r}")
+        self.command(mavlink.MAV_CMD_INJECT_FAILURE,
+                     [failure_code("unit", unit), failure_code("type", failure_type), instance],
+                     what=f"inject failure {unit.upper()} {failure_type.upper()}")
 
     def disarm(self, force: bool = False) -> None:
         """Disarm (p2 21196 forces it in flight) and wait for the heartbeat to show disarmed."""

@@ -28,6 +28,8 @@ from pathlib import Path
 from typing import Protocol, TextIO
 
 from gcs_tools.connection import (
+    FAILURE_TYPES,
+    FAILURE_UNITS,
     GCS_COMPONENT_ID,
     GCS_SYSTEM_ID,
     LANDED_STATES,
@@ -47,6 +49,7 @@ from gcs_tools.scenario import (
     CommandStep,
     DisturbStep,
     ExpectStep,
+    FailStep,
     GotoStep,
     HeartbeatStep,
     LandStep,
@@ -639,6 +642,10 @@ class FlightRunner:
                  step.alt_m), t, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
         if isinstance(step, ParamStep):
             return "; ".join(self._param_set(name, value, t) for name, value in step.values)
+        if isinstance(step, FailStep):
+            return self._command(
+                f"fail {step.unit} {step.failure_type}", mavlink.MAV_CMD_INJECT_FAILURE,
+                (FAILURE_UNITS[step.unit], FAILURE_TYPES[step.failure_type], step.instance), t)
         if isinstance(step, MissionStep):
             return self._mission_upload(step)
         raise ScenarioError(f"step {step.index}: no way to run {type(step).__name__}")

@@ -3,7 +3,7 @@
 A scenario is a ``[vehicle]`` table (how to build the in-process vehicle) and an array of
 ``[[step]]`` tables run in order. Each step has exactly one action key (``mode``, ``arm``,
 ``takeoff``, ``wait``, ``attitude``, ``goto``, ``land``, ``rtl``, ``param``, ``mission``,
-``disturb``, ``heartbeat``, ``expect``) and the modifiers that action takes (``for``,
+``fail``, ``disturb``, ``heartbeat``, ``expect``) and the modifiers that action takes (``for``,
 ``within``, ``between``, ``equals``, ``timeout``, ``name``). Everything is checked before the
 flight starts: a bad scenario is a ValueError naming the file, the step and the value, never a
 failure half-way through a flight. Units: SI, angles in degrees, times in simulated seconds.
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gcs_tools.connection import COPTER_MODES, LANDED_STATES
+from gcs_tools.connection import COPTER_MODES, FAILURE_TYPES, FAILURE_UNITS, LANDED_STATES
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -159,6 +159,16 @@ class ParamStep(CommandStep):
 
 
 @dataclass(frozen=True)
+class FailStep(CommandStep):
+    """``fail = "UNIT TYPE [INSTANCE]"`` (``"GPS OFF"``, ``"MOTOR OFF 1"``, ``"GPS OK"`` to
+    clear): MAV_CMD_INJECT_FAILURE, until the vehicle accepts it."""
+
+    unit: str
+    failure_type: str
+    instance: int
+
+
+@dataclass(frozen=True)
 class MissionStep(CommandStep):
     """``mission = "file.plan"``: upload the mission items of a .plan or QGC WPL 110 file."""
 
@@ -277,12 +287,13 @@ class Scenario:
 # --- parsing -------------------------------------------------------------------------------
 
 _ACTIONS = ("mode", "arm", "takeoff", "wait", "attitude", "goto", "land", "rtl", "param",
-            "mission", "disturb", "heartbeat", "expect")
+            "mission", "fail", "disturb", "heartbeat", "expect")
 _MODIFIERS: dict[str, frozenset[str]] = {
     "mode": frozenset({"timeout"}), "arm": frozenset({"timeout"}),
     "takeoff": frozenset({"timeout"}), "land": frozenset({"timeout"}),
     "rtl": frozenset({"timeout"}), "goto": frozenset({"timeout"}),
     "param": frozenset({"timeout"}), "mission": frozenset({"timeout"}),
+    "fail": frozenset({"timeout"}),
     "wait": frozenset(), "attitude": frozenset({"for"}), "disturb": frozenset(),
     "heartbeat": frozenset(), "expect": frozenset({"between", "equals", "within", "for"}),
 }
@@ -421,6 +432,8 @@ def _parse_step(index: int, table: object, base: Path) -> Step:
         if not isinstance(value, dict) or not value:
             raise ScenarioError(f"{where}: expected {{ NAME = value, ... }}, got {value!r}")
         return ParamStep(index, label, timeout, _param_values(where, value))
+    if action == "fail":
+        return _parse_fail(index, label, where, timeout, value)
     if action == "mission":
         if not isinstance(value, str):
             raise ScenarioError(f"{where}: expected a file name, got {value!r}")
@@ -453,6 +466,26 @@ def _parse_step(index: int, table: object, base: Path) -> Step:
             raise ScenarioError(f"{where}: expected true or false, got {value!r}")
         return HeartbeatStep(index, label, value)
     return _parse_expect(index, label, where, value, table)
+
+
+def _parse_fail(index: int, label: str, where: str, timeout: float, value: object) -> FailStep:
+    words = value.split() if isinstance(value, str) else []
+    if len(words) not in (2, 3):
+        raise ScenarioError(f"{where}: expected \"UNIT TYPE\" or \"UNIT TYPE INSTANCE\" "
+                            f"(\"GPS OFF\", \"MOTOR OFF 1\"), got {value!r}")
+    unit, kind = words[0].upper(), words[1].upper()
+    if unit not in FAILURE_UNITS:
+        raise ScenarioError(f"{where}: unknown failure unit {words[0]!r}; known: "
+                            f"{', '.join(FAILURE_UNITS)}")
+    if kind not in FAILURE_TYPES:
+        raise ScenarioError(f"{where}: unknown failure type {words[1]!r}; known: "
+                            f"{', '.join(FAILURE_TYPES)}")
+    instance = 0
+    if len(words) == 3:
+        if not words[2].isdigit() or int(words[2]) > 255:
+            raise ScenarioError(f"{where}: instance {words[2]!r} is not an integer 0..255")
+        instance = int(words[2])
+    return FailStep(index, label, timeout, unit, kind, instance)
 
 
 def _param_values(where: str, table: Mapping[str, object]) -> tuple[tuple[str, float], ...]:

@@ -34,6 +34,7 @@ from gcs_tools.scenario import (
     AttitudeStep,
     DisturbStep,
     ExpectStep,
+    FailStep,
     GotoStep,
     ModeStep,
     ScenarioError,
@@ -136,6 +137,10 @@ def test_every_example_parses():
     ("[[step]]\ndisturb = { torque = [1, 0, 0] }", "", "missing key(s) duration"),
     ("[[step]]\ndisturb = { torque = [1,0,0], gust = 3, duration = 1 }", "", "not both"),
     ("[[step]]\nparam = { \"BAD NAME\" = 1 }", "", "not a parameter name"),
+    ("[[step]]\nfail = \"GPS\"", "", "expected \"UNIT TYPE\""),
+    ("[[step]]\nfail = \"ENGINE OFF\"", "", "unknown failure unit 'ENGINE'"),
+    ("[[step]]\nfail = \"GPS BROKEN\"", "", "unknown failure type 'BROKEN'"),
+    ("[[step]]\nfail = \"MOTOR OFF -1\"", "", "instance '-1' is not an integer"),
     ("[[step]]\nexpect = \"altitude\"\nbetween = [1, 2]", "", "unknown telemetry field"),
     ("[[step]]\nexpect = \"roll\"", "", "exactly one of between"),
     ("[[step]]\nexpect = \"roll\"\nbetween = [2, 1]", "", "lo > hi"),
@@ -333,6 +338,20 @@ def test_refused_command_is_an_error_and_the_rest_is_skipped(tmp_path):
     assert first.outcome == ERROR and "FAILED after 1.5 s" in first.message
     assert "Takeoff" in first.message  # the vehicle's STATUSTEXT explains it
     assert second.outcome == SKIPPED and not flight.ok
+
+
+def test_fail_steps_send_inject_failure_and_an_unsupported_one_is_an_error():
+    s = parse_scenario(scenario("[[step]]\nwait = 1\n[[step]]\nfail = \"motor off 2\"\n"
+                                "[[step]]\nfail = \"GPS OK\"\n"
+                                "[[step]]\nfail = \"gps wrong\"\ntimeout = 1.5"))
+    assert isinstance(s.steps[1], FailStep)
+    assert (s.steps[1].unit, s.steps[1].failure_type, s.steps[1].instance) == ("MOTOR", "OFF", 2)
+    flight = fly(s)
+    _, motor, clear, wrong = flight.results
+    assert motor.outcome == PASS and "accepted" in motor.message
+    assert clear.outcome == PASS
+    assert wrong.outcome == ERROR and "UNSUPPORTED after 1.5 s" in wrong.message
+    assert "GPS WRONG not supported" in wrong.message  # the vehicle's STATUSTEXT
 
 
 # --- determinism ----------------------------------------------------------------------------

@@ -83,6 +83,9 @@ def ok(*args: str, url: str) -> str:
     (["param", "set", "ANGLE_MAX"], "VALUE"),
     (["--timeout", "-1", "arm"], "--timeout"),
     (["fly-away"], "'fly-away'"),
+    (["fail", "GPS", "BROKEN"], "'BROKEN'"),
+    (["fail", "ENGINE", "OFF"], "'ENGINE'"),
+    (["fail", "MOTOR", "OFF", "--instance", "-1"], "--instance"),
     (["--connect", "udpin:127.0.0.1:99999", "arm"], "99999"),
     (["arm", "--connect", "/no/such/device"], "/no/such/device"),
 ])
@@ -307,3 +310,17 @@ def test_parm_parsing_and_its_errors():
         "no spaces",
         "b.parm:4: C: not a finite number: 'x'",
     ]
+
+
+def test_fail_injects_and_clears_a_failure_through_the_sim_parameters(url):
+    assert ok("fail", "baro", "off", url=url) == "BARO: failure OFF injected\n"
+    assert ok("param", "get", "SIM_BARO_DISABLE", url=url).split()[-1] == "1"
+    assert ok("fail", "BARO", "OK", url=url) == "BARO: failure cleared\n"
+    assert ok("param", "get", "SIM_BARO_DISABLE", url=url).split()[-1] == "0"
+    assert ok("fail", "MOTOR", "OFF", "--instance", "3", url=url) == (
+        "MOTOR 3: failure OFF injected\n")
+    assert ok("param", "get", "SIM_ENGINE_FAIL", url=url).split()[-1] == "4"
+    assert ok("fail", "MOTOR", "OK", url=url) == "MOTOR: failure cleared\n"
+    refused = gcs("fail", "GPS", "WRONG", url=url)
+    assert refused.returncode == 1
+    assert refused.stderr.startswith("gcs: inject failure GPS WRONG refused: UNSUPPORTED")
