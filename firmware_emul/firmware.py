@@ -142,6 +142,14 @@ class Firmware:
         self.board_config = board or BoardConfig()
         self.params.on_change("", self._param_changed)
         self._boot()
+        # SIM_* parameters: the groups of physical settings still to send to the physics
+        # (those a .parm file set before the start go with the first answer; the physics
+        # keeps them across a reboot), and when a push or twist ends [us] (its time
+        # parameter is then set back to 0)
+        self._sim_groups_pending = groups_set_at_boot(self.params)
+        self._pulse_end_us: dict[str, int] = {
+            name: int(self.params.get(name)) * 1000 for name in PULSE_TIME_PARAMS
+            if self.params.get(name) > 0}
 
     # -- boot and parameters -----------------------------------------------------------------
 
@@ -190,10 +198,7 @@ class Firmware:
         self.rc_channels: tuple[int, ...] = (0,) * 8
         self.landed = True
         self.missions: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
-        # SIM_* parameters: groups of physical settings still to send to the physics, the
-        # simulated times at which a push or twist ends (its time parameter is then reset)
-        self._sim_groups_pending = groups_set_at_boot(self.params)
-        self._pulse_end_us: dict[str, int] = {}
+        # SIM_* parameters of the board's sensors (the board is new) and of the RC input
         self._baro_drift_start_us = start_us
         self.rc_failed = bool(self.params.get("SIM_RC_FAIL"))
         self.board.set_faults(sensor_faults(self.params, self._baro_drift_start_us))

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 
 import pytest
 
+from firmware_emul.firmware import Firmware
 from firmware_emul.hal.faults import NO_FAULTS, SensorFaults
 from firmware_emul.sim import InProcessSim
 from firmware_emul.vehicle.modes import Mode
@@ -26,13 +28,18 @@ from firmware_emul.vehicle.sim_params import (
     FAILURE_UNIT_SYSTEM_MOTOR,
     failure_params,
 )
+from sitl.link.inprocess import InProcessLink
+from sitl.link.udp import UdpFirmwareLink, UdpPhysicsLink
+from sitl.physics_process import run_physics
 from sitl.samples import (
     SIM_BATTERY,
     SIM_MOTORS,
     SIM_SHOVE,
     SIM_WIND,
+    ActuatorFrame,
     BaroSample,
     GpsSample,
+    SensorFrame,
     SimSettings,
 )
 from sitl.world import World, WorldConfig
@@ -379,3 +386,55 @@ def test_a_shove_pushes_the_vehicle_and_loiter_brings_it_back() -> None:
     assert abs(sim.world.outputs()[0] - x0) < pushed
     assert fw.params.get("SIM_SHOVE_TIME") == 0
 
+
+
+class WindyFirmware:
+    """The real firmware, commanded at fixed frames: GUIDED, arm and take off to 2 m at frame
+    1500 (3 s); at frame 2250 (4.5 s) wind with turbulence and a sideways shove by SIM_*
+    (unless ``calm``)."""
+
+    def __init__(self, calm: bool = False) -> None:
+        self.firmware = Firmware()
+        self.calm = calm
+
+    def handle(self, frame: SensorFrame) -> ActuatorFrame:
+        fw = self.firmware
+        if frame.frame == 1500:
+            assert fw.set_mode(Mode.GUIDED).ok and fw.arm().ok and fw.takeoff(2.0).ok
+        if frame.frame == 2250 and not self.calm:
+            fw.params.set_many({"SIM_WIND_SPD": 6.0, "SIM_WIND_DIR": 90.0, "SIM_WIND_TURB": 1.5,
+                                "SIM_SHOVE_Y": 4.0})
+            fw.params.set("SIM_SHOVE_TIME", 300)
+        return fw.handle(frame)
+
+
+@pytest.mark.slow
+def test_sim_settings_give_byte_identical_truth_in_process_and_over_udp(tmp_path) -> None:
+    windy = WindyFirmware()
+    assert run_physics(WorldConfig(seed=12), InProcessLink(windy), 6.0, tmp_path / "inproc") == 0
+    physics = UdpPhysicsLink(("127.0.0.1", 0))
+    firmware_link = UdpFirmwareLink(physics.address)
+    errors: list[BaseException] = []
+
+    def serve() -> None:
+        try:
+            firmware_link.connect(10.0)
+            firmware_link.serve(WindyFirmware().handle, 5.0)
+        except BaseException as exc:  # noqa: BLE001 - the test must see it
+            errors.append(exc)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    assert run_physics(WorldConfig(seed=12), physics, 6.0, tmp_path / "udp", None) == 0
+    thread.join(10)
+    firmware_link.close()
+    assert not errors
+    reference = (tmp_path / "inproc" / "truth.csv").read_bytes()
+    assert (tmp_path / "udp" / "truth.csv").read_bytes() == reference
+    calm = tmp_path / "calm"
+    run_physics(WorldConfig(seed=12), InProcessLink(WindyFirmware(calm=True)), 6.0, calm)
+    calm_rows = (calm / "truth.csv").read_text().splitlines()
+    rows = reference.decode().splitlines()
+    assert calm_rows[:451] == rows[:451]  # the same flight up to 4.5 s...
+    assert calm_rows[460] != rows[460]  # ...then the wind and the push move it
+    assert float(rows[-1].split(",")[3]) > 1.0  # it took off

@@ -59,11 +59,6 @@ class SensorFaults:
     mag_failed: bool = False
     imu_stopped: bool = False
 
-    @property
-    def any(self) -> bool:
-        """Whether any failure is set."""
-        return self != NO_FAULTS
-
     def baro_offset_m(self, t_us: int) -> float:
         """The altitude offset [m] the barometer reads at ``t_us``: glitch plus drift."""
         return self.baro_glitch_m + self.baro_drift_mps * (t_us - self.baro_drift_start_us) * 1e-6
