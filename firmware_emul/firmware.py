@@ -303,7 +303,7 @@ class Firmware:
         if name.startswith(MAVLINK_ONLY_PREFIXES):
             return
         if name.startswith(SIM_PREFIX):
-            self._sim_param_changed(name, value)
+            self._sim_param_changed(name, self.params.get(name))
             return
         if name.startswith(CONTROLLER_PREFIXES):
             self._build_controllers()
