@@ -41,6 +41,7 @@ from firmware_emul.flight import (
     PilotInput,
 )
 from firmware_emul.hal.board import Board, BoardConfig
+from firmware_emul.hal.faults import fault_noise, fault_noise_seed
 from firmware_emul.vehicle.arming import Arming, ArmingConfig, PrearmInputs
 from firmware_emul.vehicle.failsafe import (
     BatteryFailsafe,
@@ -141,6 +142,7 @@ class Firmware:
             self.params.set("SYSID_THISMAV", sysid)
         self.board_config = board or BoardConfig()
         self.params.on_change("", self._param_changed)
+        self._fault_noise = fault_noise(0)  # reseeded by set_sim_seed
         self._boot()
         # SIM_* parameters: the groups of physical settings still to send to the physics
         # (those a .parm file set before the start go with the first answer; the physics
@@ -159,7 +161,7 @@ class Firmware:
 
     def _boot(self, start_us: int = 0) -> None:
         """Power-on: build the board, probe the sensors, initialise every module."""
-        self.board = Board(self.board_config, start_us=start_us)
+        self.board = Board(self.board_config, start_us=start_us, noise=self._fault_noise)
         self.sensors = build_default_sensors(self.board)
         self.probe_results = self.sensors.probe_all()
         self.sensors.start()
@@ -327,6 +329,11 @@ class Firmware:
             self.rc_failed = bool(value)
         if value != self.params.definition(name).default:
             self._text(MAV_SEVERITY_INFO, f"SIM: {name} {value}")
+
+    def set_sim_seed(self, seed: int) -> None:
+        """Seed the random draws of the SIM_* sensor failures with the run's seed (the HELLO's,
+        or the in-process world's): the same seed, the same noise."""
+        self._fault_noise.seed(fault_noise_seed(seed))
 
     def _end_pulses(self) -> None:
         """A push or twist that is over: its time parameter back to 0 (as ArduPilot)."""

@@ -155,6 +155,7 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
             return EXIT_CONNECT
         if hello.sysid != firmware.sysid:
             firmware.params.set("SYSID_THISMAV", hello.sysid)
+        firmware.set_sim_seed(hello.seed)  # the noise of SIM_* sensor failures
         key = load_key(options.signing_key_file) if options.signing_key_file else None
         tlog = TlogWriter(Path(options.log_dir)) if options.log_dir else None
         server = MavlinkServer(firmware, params, build_links(options, endpoints), firmware.sysid,

@@ -41,6 +41,7 @@ class InProcessSim:
                  log_dir: str | Path | None = None) -> None:
         self.world = World(world or WorldConfig())
         self.firmware = Firmware(params, board)
+        self.firmware.set_sim_seed(self.world.config.seed)
         self.server: MavlinkServer | None = None
         if mavlink_links is not None:
             tlog = TlogWriter(log_dir) if log_dir is not None else None

@@ -236,6 +236,41 @@ def test_baro_glitch_drift_and_freeze_are_what_the_pressure_reads() -> None:
     assert fw.health().baro[2]  # a frozen chip still answers: healthy, and wrong
 
 
+def baro_readings(seed: int, rnd_m: float) -> list[float]:
+    """Pressures [Pa] the barometer driver reads over 2 s after SIM_BARO_RND = rnd_m."""
+    sim = InProcessSim(WorldConfig(seed=seed))
+    sim.run_for(1.0)
+    sim.firmware.params.set("SIM_BARO_RND", rnd_m)
+    readings = []
+    for _ in range(100):  # the fast loop takes every sample: sample the newest at 50 Hz
+        sim.run_for(0.02)
+        readings.append(sim.firmware.sensors.baro.latest().pressure_pa)
+    return readings
+
+
+def spread(values: list[float]) -> float:
+    mean = sum(values) / len(values)
+    return math.sqrt(sum((v - mean) ** 2 for v in values) / len(values))
+
+
+def test_baro_noise_is_seeded_and_as_large_as_asked_and_mag_offset_adds() -> None:
+    quiet, noisy = baro_readings(3, 0.0), baro_readings(3, 5.0)
+    assert len(noisy) > 50
+    # uniform in +-5 m: 5 / sqrt(3) = 2.9 m of altitude, about 34 Pa at 12 Pa/m
+    assert 25.0 < spread(noisy) < 45.0 and spread(quiet) < 5.0
+    assert baro_readings(3, 5.0) == noisy  # the same seed, the same noise
+    assert baro_readings(4, 5.0) != noisy
+    sim = on_the_ground()
+    fw = sim.firmware
+    before = fw.sensors.compass.latest().field_gauss
+    fw.params.set_many({"SIM_MAG1_OFS_X": 100.0, "SIM_MAG1_OFS_Z": -50.0})
+    sim.run_for(0.5)
+    after = fw.sensors.compass.latest().field_gauss
+    assert after[0] - before[0] == pytest.approx(0.1, abs=0.01)  # mGauss -> gauss
+    assert after[2] - before[2] == pytest.approx(-0.05, abs=0.01)
+    assert fw.health().mag[2]
+
+
 def test_rc_fail_drops_the_pilot_input() -> None:
     sim = on_the_ground()
     fw = sim.firmware

@@ -19,6 +19,7 @@ would on a real board.
 
 from __future__ import annotations
 
+import random
 from dataclasses import dataclass, field
 
 from firmware_emul.hal.clock import SimClock
@@ -27,7 +28,7 @@ from firmware_emul.hal.devices.ina226 import DEFAULT_SHUNT_OHM, Ina226
 from firmware_emul.hal.devices.mpu6000 import Mpu6000
 from firmware_emul.hal.devices.ms5611 import Ms5611, Ms5611Calibration
 from firmware_emul.hal.devices.ublox import UbloxGps, UbloxParams
-from firmware_emul.hal.faults import NO_FAULTS, SensorFaults
+from firmware_emul.hal.faults import NO_FAULTS, SensorFaults, fault_noise
 from firmware_emul.hal.i2c import I2cBus
 from firmware_emul.hal.scheduler import Scheduler
 from firmware_emul.hal.serial import Uart
@@ -64,7 +65,8 @@ class BoardConfig:
 class Board:
     """Clock, scheduler, buses and chips of the default board (see module docstring)."""
 
-    def __init__(self, config: BoardConfig | None = None, start_us: int = 0) -> None:
+    def __init__(self, config: BoardConfig | None = None, start_us: int = 0,
+                 noise: random.Random | None = None) -> None:
         config = config or BoardConfig()
         unknown = set(config.omit) - CHIP_NAMES
         if unknown:
@@ -91,6 +93,8 @@ class Board:
         if self.hmc5883l is not None:
             self.i2c.attach(HMC5883L_ADDRESS, self.hmc5883l)
         self.faults = NO_FAULTS
+        #: the random draws of the sensor failures (noise), seeded by the run
+        self.noise = noise if noise is not None else fault_noise(0)
 
     def set_faults(self, faults: SensorFaults) -> None:
         """Make the chips fail (or recover) as ``faults`` says, from now on: a failed baro
@@ -134,11 +138,12 @@ class Board:
             for sample in frame.imu:
                 mpu.feed(sample)
         if frame.baro is not None and self.ms5611 is not None and not faults.baro_frozen:
-            self.ms5611.feed(faults.baro_sample(frame.baro))
+            draw = 2.0 * self.noise.random() - 1.0 if faults.baro_noise_m else 0.0
+            self.ms5611.feed(faults.baro_sample(frame.baro, draw))
         if frame.power is not None and self.ina226 is not None:
             self.ina226.feed(frame.power)
         if frame.mag is not None and self.hmc5883l is not None:
-            self.hmc5883l.feed(frame.mag)
+            self.hmc5883l.feed(faults.mag_sample(frame.mag))
         if frame.gps is not None and self.ublox is not None and not faults.gps_disabled:
             self.ublox.feed(faults.gps_sample(frame.gps))
 

@@ -12,20 +12,26 @@ sees of a failing chip:
 - SIM_BARO_FREEZE = 1: every conversion reads the last pressure the membrane saw;
 - SIM_BARO_GLITCH [m], SIM_BARO_DRIFT [m/s]: the pressure reads as if the vehicle were that
   much higher (the drift grows from when it was set);
+- SIM_BARO_RND [m]: and by a uniform random altitude in [-RND, RND], a new one per sample
+  (ArduPilot's AP_Baro_SITL adds noise x rand_float() the same way);
 - SIM_MAG1_FAIL = 1: the HMC5883L is off the I2C bus (no ACK);
+- SIM_MAG1_OFS_X, _Y, _Z [mGauss]: an offset on the field the HMC5883L measures (body FRD);
 - SIM_GYR_FAIL_MSK or SIM_ACC_FAIL_MSK bit 0: the MPU-6000 stops sampling, its FIFO no longer
   fills (one FIFO carries both sensors, so either mask stops both).
 
 ``Board.set_faults`` applies a ``SensorFaults``; ``Board.feed`` then transforms or drops the
-samples (one test per frame while no fault is set).
+samples (one test per frame while no fault is set). The random draws come from one
+``random.Random`` per firmware, seeded from the run's seed (``fault_noise``): the same seed
+gives the same noise.
 """
 
 from __future__ import annotations
 
 import math
+import random
 from dataclasses import dataclass
 
-from sitl.samples import BaroSample, GpsSample
+from sitl.samples import BaroSample, GpsSample, MagSample
 
 #: Specific gas constant of dry air [J/(kg K)] and standard gravity [m/s^2]: a pressure
 #: read "dh higher" is p exp(-g dh / (R T)) (the isothermal barometric formula over dh).
@@ -45,7 +51,9 @@ class SensorFaults:
         baro_glitch_m: altitude offset [m] the pressure reads as.
         baro_drift_mps: altitude drift rate [m/s] from ``baro_drift_start_us``.
         baro_drift_start_us: simulated time the drift started from [us].
+        baro_noise_m: amplitude [m] of the uniform altitude noise of the barometer.
         mag_failed: the compass is off its bus.
+        mag_offset_gauss: offset [gauss, body FRD] on the field the compass measures.
         imu_stopped: the IMU's FIFO stops filling.
     """
 
@@ -56,21 +64,32 @@ class SensorFaults:
     baro_glitch_m: float = 0.0
     baro_drift_mps: float = 0.0
     baro_drift_start_us: int = 0
+    baro_noise_m: float = 0.0
     mag_failed: bool = False
+    mag_offset_gauss: tuple[float, float, float] = (0.0, 0.0, 0.0)
     imu_stopped: bool = False
 
     def baro_offset_m(self, t_us: int) -> float:
         """The altitude offset [m] the barometer reads at ``t_us``: glitch plus drift."""
         return self.baro_glitch_m + self.baro_drift_mps * (t_us - self.baro_drift_start_us) * 1e-6
 
-    def baro_sample(self, sample: BaroSample) -> BaroSample:
-        """The pressure the chip measures with the glitch and drift applied."""
-        dh = self.baro_offset_m(sample.t_us)
+    def baro_sample(self, sample: BaroSample, noise: float = 0.0) -> BaroSample:
+        """The pressure the chip measures with the glitch and drift applied, and ``noise``
+        (a draw in [-1, 1]) times baro_noise_m."""
+        dh = self.baro_offset_m(sample.t_us) + self.baro_noise_m * noise
         if dh == 0.0:
             return sample
         temperature_k = sample.temperature_c + 273.15
         return sample._replace(pressure_pa=sample.pressure_pa
                                * math.exp(-G0 * dh / (R_AIR * temperature_k)))
+
+    def mag_sample(self, sample: MagSample) -> MagSample:
+        """The field the compass measures with the offset applied."""
+        ox, oy, oz = self.mag_offset_gauss
+        if ox == 0.0 and oy == 0.0 and oz == 0.0:
+            return sample
+        fx, fy, fz = sample.field_gauss
+        return sample._replace(field_gauss=(fx + ox, fy + oy, fz + oz))
 
     def gps_sample(self, sample: GpsSample) -> GpsSample:
         """The fix the receiver reports with the glitch applied."""
@@ -82,3 +101,15 @@ class SensorFaults:
 
 
 NO_FAULTS = SensorFaults()
+
+
+def fault_noise_seed(seed: int) -> str:
+    """What seeds the sensor-failure noise of a run of seed ``seed``: a string, which
+    ``random.Random`` hashes with SHA-512 (the same stream on every platform and Python
+    version, and none of the world's numpy streams)."""
+    return f"hornet-sim-sensor-faults-{seed}"
+
+
+def fault_noise(seed: int) -> random.Random:
+    """The generator of a run's sensor-failure noise (see fault_noise_seed)."""
+    return random.Random(fault_noise_seed(seed))

@@ -210,7 +210,13 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _f("SIM_BARO_DRIFT", 0, -10, 10, "m/s", "Barometer altitude drifts at this rate"),
     _f("SIM_BARO_GLITCH", 0, -1000, 1000, "m", "Barometer glitch height"),
     _i("SIM_BARO_FREEZE", 0, 0, 1, "", "Freeze the barometer at the last pressure it read"),
+    _f("SIM_BARO_RND", 0, 0, 100, "m",
+       "Barometer noise: uniform in +-this on the altitude (ArduPilot 0.2; here 0, the chip "
+       "model is noisy already)"),
     _i("SIM_MAG1_FAIL", 0, 0, 1, "", "Simulated failure of MAG1: 1 = off its bus, no data"),
+    _f("SIM_MAG1_OFS_X", 0, -2000, 2000, "mGauss", "Magnetometer offset injected, body x"),
+    _f("SIM_MAG1_OFS_Y", 0, -2000, 2000, "mGauss", "Magnetometer offset injected, body y"),
+    _f("SIM_MAG1_OFS_Z", 0, -2000, 2000, "mGauss", "Magnetometer offset injected, body z"),
     _i("SIM_GYR_FAIL_MSK", 0, 0, 1, "",
        "Gyro failure mask: bit 0 stops the IMU's readings (the MPU-6000's FIFO stops)"),
     _i("SIM_ACC_FAIL_MSK", 0, 0, 1, "",

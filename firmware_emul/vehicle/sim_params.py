@@ -46,8 +46,9 @@ PHYSICAL_PARAMS: dict[str, int] = {
 #: The parameters of the board's sensor failures (hal.faults).
 SENSOR_PARAMS: tuple[str, ...] = (
     "SIM_GPS_DISABLE", "SIM_GPS_GLITCH_X", "SIM_GPS_GLITCH_Y", "SIM_GPS_GLITCH_Z",
-    "SIM_BARO_DISABLE", "SIM_BARO_DRIFT", "SIM_BARO_GLITCH", "SIM_BARO_FREEZE",
-    "SIM_MAG1_FAIL", "SIM_GYR_FAIL_MSK", "SIM_ACC_FAIL_MSK",
+    "SIM_BARO_DISABLE", "SIM_BARO_DRIFT", "SIM_BARO_GLITCH", "SIM_BARO_FREEZE", "SIM_BARO_RND",
+    "SIM_MAG1_FAIL", "SIM_MAG1_OFS_X", "SIM_MAG1_OFS_Y", "SIM_MAG1_OFS_Z",
+    "SIM_GYR_FAIL_MSK", "SIM_ACC_FAIL_MSK",
 )
 
 #: The time parameters of a push and a twist: setting one above 0 starts it, and the
@@ -97,7 +98,10 @@ def sensor_faults(params: ParamStore, baro_drift_start_us: int) -> SensorFaults:
         baro_glitch_m=f("SIM_BARO_GLITCH"),
         baro_drift_mps=f("SIM_BARO_DRIFT"),
         baro_drift_start_us=baro_drift_start_us if f("SIM_BARO_DRIFT") else 0,
+        baro_noise_m=f("SIM_BARO_RND"),
         mag_failed=bool(params.get("SIM_MAG1_FAIL")),
+        mag_offset_gauss=(f("SIM_MAG1_OFS_X") * 1e-3, f("SIM_MAG1_OFS_Y") * 1e-3,
+                          f("SIM_MAG1_OFS_Z") * 1e-3),
         imu_stopped=bool(int(params.get("SIM_GYR_FAIL_MSK")) & 1
                          or int(params.get("SIM_ACC_FAIL_MSK")) & 1),
     )
