@@ -177,6 +177,7 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
             return EXIT_CONNECT
         if hello.sysid != firmware.sysid:
             firmware.params.set("SYSID_THISMAV", hello.sysid)
+        firmware.set_sim_seed(hello.seed)  # the noise of SIM_* sensor failures
         if options.signing_key_file:
             load_signing_file(options.signing_key_file)  # a missing or bad file stops here
         tlog = TlogWriter(Path(options.log_dir)) if options.log_dir else None

@@ -46,6 +46,7 @@ class InProcessSim:
         self.world = World(world or WorldConfig())
         logs = LogStorage(dataflash_dir) if dataflash_dir is not None else None
         self.firmware = Firmware(params, board, logs=logs)
+        self.firmware.set_sim_seed(self.world.config.seed)
         self.server: MavlinkServer | None = None
         if mavlink_links is not None:
             tlog = TlogWriter(log_dir) if log_dir is not None else None

@@ -7,8 +7,8 @@ manifest with the SHA-256 of every source it compiled. When ``sitl``, ``firmware
 ``gcs_tools`` is imported, ``activate()`` puts an import finder in front of the normal ones
 that loads those modules from the build, but only if every compiled source is still the one in
 the manifest: one edited ``.py`` makes the whole run interpreted until the next build, so stale
-code never runs (``--version`` and the READY line say which build runs, and why). ``HORNET_PURE=1`` runs the interpreted sources even
-when a current build exists.
+code never runs (``--version`` and the READY line say which build runs, and why).
+``HORNET_PURE=1`` runs the interpreted sources even when a current build exists.
 
 mypyc compiles the modules as one group: a compiled module calls the functions and classes of
 another compiled module directly, in C. That is why a stale group is dropped whole rather than
