@@ -24,6 +24,11 @@ from sitl.params import PAPER, QuadParams
 State = tuple[float, ...]
 Vec3 = tuple[float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
+#: The inputs held over a step as the right-hand side reads them: the specific force
+#: (ax, ay, az) [m/s^2] of the thrust (45) and the external force, the angular accelerations
+#: (dwx0, dwy0, dwz0) [rad/s^2] of the rotor and external torques (49), the rotor Coriolis
+#: factor cr [1/s] of (44) and the rotor gyroscopic factors (gx, gy) [1/s] of (51).
+HeldInputs = tuple[float, float, float, float, float, float, float, float, float]
 
 #: Terms of the printed model that can be switched off, with the equation each one is.
 TERMS: dict[str, str] = {
@@ -113,55 +118,64 @@ class PaperModel:
         thrust_scale: float = 1.0,
     ) -> State:
         """d(state)/dt, eqs (8), (42)-(51), term by term as printed."""
-        return self.right_hand_side(rotor_speeds, force_b, torque_b, thrust_scale)(*state[3:])
+        _, _, _, vx, vy, vz, phi, th, psi, wx, wy, wz = state
+        held = self.held_inputs(rotor_speeds, force_b, torque_b, thrust_scale)
+        return self.rates(held, vx, vy, vz, phi, th, psi, wx, wy, wz)
 
-    def right_hand_side(self, rotor_speeds, force_b=ZERO3, torque_b=ZERO3, thrust_scale=1.0):
-        """The model for inputs held fixed: f(vx, vy, vz, phi, theta, psi, wx, wy, wz) ->
-        d(state)/dt. Position does not enter the right-hand side."""
+    def held_inputs(
+        self,
+        rotor_speeds: tuple[float, float, float, float],
+        force_b: Vec3 = ZERO3,
+        torque_b: Vec3 = ZERO3,
+        thrust_scale: float = 1.0,
+    ) -> HeldInputs:
+        """What the right-hand side reads of inputs held fixed over a step (see HeldInputs)."""
         p = self.params
         w1, w2, w3, w4 = rotor_speeds
         q1, q2, q3, q4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
         s = w1 + w2 + w3 + w4  # the S of eqs (23), (33)
         b = p.b * thrust_scale
-        ax = force_b[0] / p.m
-        ay = force_b[1] / p.m
-        az = (b * (q1 + q2 + q3 + q4) + force_b[2]) / p.m  # eq (45)
-        dwx0 = (p.l * b * (q4 - q2) + torque_b[0]) / p.Ix  # eq (49)
-        dwy0 = (p.l * b * (q3 - q1) + torque_b[1]) / p.Iy
-        dwz0 = (p.d * thrust_scale * (q2 + q4 - q1 - q3) + torque_b[2]) / p.Iz
-        cr = self._rotor_coriolis * s  # eq (44)
-        gx = self._gyro_iw * s / p.Ix  # eq (51)
-        gy = self._gyro_iw * s / p.Iy
-        g = p.g
-        cb, ex, ey, ez = self._body_coriolis, self._ex, self._ey, self._ez
-        sin, cos = math.sin, math.cos
+        return (
+            force_b[0] / p.m,
+            force_b[1] / p.m,
+            (b * (q1 + q2 + q3 + q4) + force_b[2]) / p.m,  # eq (45)
+            (p.l * b * (q4 - q2) + torque_b[0]) / p.Ix,  # eq (49)
+            (p.l * b * (q3 - q1) + torque_b[1]) / p.Iy,
+            (p.d * thrust_scale * (q2 + q4 - q1 - q3) + torque_b[2]) / p.Iz,
+            self._rotor_coriolis * s,  # eq (44)
+            self._gyro_iw * s / p.Ix,  # eq (51)
+            self._gyro_iw * s / p.Iy,
+        )
 
-        def f(vx, vy, vz, phi, th, psi, wx, wy, wz):
-            sf, cf = sin(phi), cos(phi)
-            st, ct = sin(th), cos(th)
-            sp, cp = sin(psi), cos(psi)
-            sfst, cfst = sf * st, cf * st
-            e = (wy * sf + wz * cf) / ct
-            return (
-                # eq (8): d(p_EF)/dt = R_S^B v_BF
-                ct * cp * vx + (sfst * cp - cf * sp) * vy + (cfst * cp + sf * sp) * vz,
-                ct * sp * vx + (sfst * sp + cf * cp) * vy + (cfst * sp - sf * cp) * vz,
-                -st * vx + sf * ct * vy + cf * ct * vz,
-                # eqs (42)-(45): gravity, body Coriolis (43), rotor Coriolis (44), thrust
-                g * st - cb * (vz * wy - vy * wz) + cr * vy + ax,
-                -g * sf * ct - cb * (vx * wz - vz * wx) - cr * vx + ay,
-                -g * cf * ct - cb * (vy * wx - vx * wy) + az,
-                # eq (47)
-                wx + e * st,
-                wy * cf - wz * sf,
-                e,
-                # eqs (49)-(51): torques, Euler coupling (50), rotor gyro (51)
-                dwx0 - ex * wy * wz - gx * wy,
-                dwy0 - ey * wx * wz - gy * wx,
-                dwz0 - ez * wx * wy,
-            )
-
-        return f
+    def rates(self, held: HeldInputs, vx: float, vy: float, vz: float, phi: float, th: float,
+              psi: float, wx: float, wy: float, wz: float) -> State:
+        """d(state)/dt at (v_BF, Euler angles, Omega) for inputs held fixed; position does not
+        enter the right-hand side."""
+        ax, ay, az, dwx0, dwy0, dwz0, cr, gx, gy = held
+        g, cb, ex, ey, ez = self.params.g, self._body_coriolis, self._ex, self._ey, self._ez
+        sf, cf = math.sin(phi), math.cos(phi)
+        st, ct = math.sin(th), math.cos(th)
+        sp, cp = math.sin(psi), math.cos(psi)
+        sfst, cfst = sf * st, cf * st
+        e = (wy * sf + wz * cf) / ct
+        return (
+            # eq (8): d(p_EF)/dt = R_S^B v_BF
+            ct * cp * vx + (sfst * cp - cf * sp) * vy + (cfst * cp + sf * sp) * vz,
+            ct * sp * vx + (sfst * sp + cf * cp) * vy + (cfst * sp - sf * cp) * vz,
+            -st * vx + sf * ct * vy + cf * ct * vz,
+            # eqs (42)-(45): gravity, body Coriolis (43), rotor Coriolis (44), thrust
+            g * st - cb * (vz * wy - vy * wz) + cr * vy + ax,
+            -g * sf * ct - cb * (vx * wz - vz * wx) - cr * vx + ay,
+            -g * cf * ct - cb * (vy * wx - vx * wy) + az,
+            # eq (47)
+            wx + e * st,
+            wy * cf - wz * sf,
+            e,
+            # eqs (49)-(51): torques, Euler coupling (50), rotor gyro (51)
+            dwx0 - ex * wy * wz - gx * wy,
+            dwy0 - ey * wx * wz - gy * wx,
+            dwz0 - ez * wx * wy,
+        )
 
     def step(
         self,
@@ -173,132 +187,21 @@ class PaperModel:
         thrust_scale: float = 1.0,
     ) -> State:
         """Advance one step of dt [s] with classic RK4, inputs held over the step."""
-        # Written out for speed (the hot loop of the physics process): the four stages of
-        # right_hand_side's f inline, the same operations in the same order as f, so the
-        # result is bit-identical to RK4 over derivative() (tests/test_paper_model.py).
-        p = self.params
-        w1, w2, w3, w4 = rotor_speeds
-        q1, q2, q3, q4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
-        s = w1 + w2 + w3 + w4  # the S of eqs (23), (33)
-        b = p.b * thrust_scale
-        m = p.m
-        ax = force_b[0] / m
-        ay = force_b[1] / m
-        az = (b * (q1 + q2 + q3 + q4) + force_b[2]) / m  # eq (45)
-        dwx0 = (p.l * b * (q4 - q2) + torque_b[0]) / p.Ix  # eq (49)
-        dwy0 = (p.l * b * (q3 - q1) + torque_b[1]) / p.Iy
-        dwz0 = (p.d * thrust_scale * (q2 + q4 - q1 - q3) + torque_b[2]) / p.Iz
-        cr = self._rotor_coriolis * s  # eq (44)
-        gx = self._gyro_iw * s / p.Ix  # eq (51)
-        gy = self._gyro_iw * s / p.Iy
-        g = p.g
-        cb, ex, ey, ez = self._body_coriolis, self._ex, self._ey, self._ez
-        sin, cos = math.sin, math.cos
+        held = self.held_inputs(rotor_speeds, force_b, torque_b, thrust_scale)
+        rates = self.rates
         x, y, z, vx, vy, vz, phi, th, psi, wx, wy, wz = state
         h = 0.5 * dt
-        # Each stage: eq (8) position kinematics (0-2), eqs (42)-(45) with the body (43) and
-        # rotor (44) Coriolis terms (3-5), eq (47) Euler rates (6-8), eqs (49)-(51) with the
-        # Euler coupling (50) and the rotor gyro (51) (9-11).
-        # k1 at the state
-        sf, cf = sin(phi), cos(phi)
-        st, ct = sin(th), cos(th)
-        sp, cp = sin(psi), cos(psi)
-        sfst, cfst = sf * st, cf * st
-        e = (wy * sf + wz * cf) / ct
-        a0 = ct * cp * vx + (sfst * cp - cf * sp) * vy + (cfst * cp + sf * sp) * vz
-        a1 = ct * sp * vx + (sfst * sp + cf * cp) * vy + (cfst * sp - sf * cp) * vz
-        a2 = -st * vx + sf * ct * vy + cf * ct * vz
-        a3 = g * st - cb * (vz * wy - vy * wz) + cr * vy + ax
-        a4 = -g * sf * ct - cb * (vx * wz - vz * wx) - cr * vx + ay
-        a5 = -g * cf * ct - cb * (vy * wx - vx * wy) + az
-        a6 = wx + e * st
-        a7 = wy * cf - wz * sf
-        a8 = e
-        a9 = dwx0 - ex * wy * wz - gx * wy
-        a10 = dwy0 - ey * wx * wz - gy * wx
-        a11 = dwz0 - ez * wx * wy
-        vx2 = vx + h * a3
-        vy2 = vy + h * a4
-        vz2 = vz + h * a5
-        phi2 = phi + h * a6
-        th2 = th + h * a7
-        psi2 = psi + h * a8
-        wx2 = wx + h * a9
-        wy2 = wy + h * a10
-        wz2 = wz + h * a11
-        # k2 at the state + dt/2 k1
-        sf, cf = sin(phi2), cos(phi2)
-        st, ct = sin(th2), cos(th2)
-        sp, cp = sin(psi2), cos(psi2)
-        sfst, cfst = sf * st, cf * st
-        e = (wy2 * sf + wz2 * cf) / ct
-        b0 = ct * cp * vx2 + (sfst * cp - cf * sp) * vy2 + (cfst * cp + sf * sp) * vz2
-        b1 = ct * sp * vx2 + (sfst * sp + cf * cp) * vy2 + (cfst * sp - sf * cp) * vz2
-        b2 = -st * vx2 + sf * ct * vy2 + cf * ct * vz2
-        b3 = g * st - cb * (vz2 * wy2 - vy2 * wz2) + cr * vy2 + ax
-        b4 = -g * sf * ct - cb * (vx2 * wz2 - vz2 * wx2) - cr * vx2 + ay
-        b5 = -g * cf * ct - cb * (vy2 * wx2 - vx2 * wy2) + az
-        b6 = wx2 + e * st
-        b7 = wy2 * cf - wz2 * sf
-        b8 = e
-        b9 = dwx0 - ex * wy2 * wz2 - gx * wy2
-        b10 = dwy0 - ey * wx2 * wz2 - gy * wx2
-        b11 = dwz0 - ez * wx2 * wy2
-        vx3 = vx + h * b3
-        vy3 = vy + h * b4
-        vz3 = vz + h * b5
-        phi3 = phi + h * b6
-        th3 = th + h * b7
-        psi3 = psi + h * b8
-        wx3 = wx + h * b9
-        wy3 = wy + h * b10
-        wz3 = wz + h * b11
-        # k3 at the state + dt/2 k2
-        sf, cf = sin(phi3), cos(phi3)
-        st, ct = sin(th3), cos(th3)
-        sp, cp = sin(psi3), cos(psi3)
-        sfst, cfst = sf * st, cf * st
-        e = (wy3 * sf + wz3 * cf) / ct
-        c0 = ct * cp * vx3 + (sfst * cp - cf * sp) * vy3 + (cfst * cp + sf * sp) * vz3
-        c1 = ct * sp * vx3 + (sfst * sp + cf * cp) * vy3 + (cfst * sp - sf * cp) * vz3
-        c2 = -st * vx3 + sf * ct * vy3 + cf * ct * vz3
-        c3 = g * st - cb * (vz3 * wy3 - vy3 * wz3) + cr * vy3 + ax
-        c4 = -g * sf * ct - cb * (vx3 * wz3 - vz3 * wx3) - cr * vx3 + ay
-        c5 = -g * cf * ct - cb * (vy3 * wx3 - vx3 * wy3) + az
-        c6 = wx3 + e * st
-        c7 = wy3 * cf - wz3 * sf
-        c8 = e
-        c9 = dwx0 - ex * wy3 * wz3 - gx * wy3
-        c10 = dwy0 - ey * wx3 * wz3 - gy * wx3
-        c11 = dwz0 - ez * wx3 * wy3
-        vx4 = vx + dt * c3
-        vy4 = vy + dt * c4
-        vz4 = vz + dt * c5
-        phi4 = phi + dt * c6
-        th4 = th + dt * c7
-        psi4 = psi + dt * c8
-        wx4 = wx + dt * c9
-        wy4 = wy + dt * c10
-        wz4 = wz + dt * c11
-        # k4 at the state + dt k3
-        sf, cf = sin(phi4), cos(phi4)
-        st, ct = sin(th4), cos(th4)
-        sp, cp = sin(psi4), cos(psi4)
-        sfst, cfst = sf * st, cf * st
-        e = (wy4 * sf + wz4 * cf) / ct
-        d0 = ct * cp * vx4 + (sfst * cp - cf * sp) * vy4 + (cfst * cp + sf * sp) * vz4
-        d1 = ct * sp * vx4 + (sfst * sp + cf * cp) * vy4 + (cfst * sp - sf * cp) * vz4
-        d2 = -st * vx4 + sf * ct * vy4 + cf * ct * vz4
-        d3 = g * st - cb * (vz4 * wy4 - vy4 * wz4) + cr * vy4 + ax
-        d4 = -g * sf * ct - cb * (vx4 * wz4 - vz4 * wx4) - cr * vx4 + ay
-        d5 = -g * cf * ct - cb * (vy4 * wx4 - vx4 * wy4) + az
-        d6 = wx4 + e * st
-        d7 = wy4 * cf - wz4 * sf
-        d8 = e
-        d9 = dwx0 - ex * wy4 * wz4 - gx * wy4
-        d10 = dwy0 - ey * wx4 * wz4 - gy * wx4
-        d11 = dwz0 - ez * wx4 * wy4
-
+        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11 = rates(
+            held, vx, vy, vz, phi, th, psi, wx, wy, wz)
+        b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11 = rates(
+            held, vx + h * a3, vy + h * a4, vz + h * a5, phi + h * a6, th + h * a7,
+            psi + h * a8, wx + h * a9, wy + h * a10, wz + h * a11)
+        c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11 = rates(
+            held, vx + h * b3, vy + h * b4, vz + h * b5, phi + h * b6, th + h * b7,
+            psi + h * b8, wx + h * b9, wy + h * b10, wz + h * b11)
+        d0, d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11 = rates(
+            held, vx + dt * c3, vy + dt * c4, vz + dt * c5, phi + dt * c6, th + dt * c7,
+            psi + dt * c8, wx + dt * c9, wy + dt * c10, wz + dt * c11)
         c = dt / 6.0
         return (
             x + c * (a0 + 2.0 * (b0 + c0) + d0),

@@ -26,6 +26,12 @@ from sitl.dynamics.paper import ZERO3, State, Vec3, check_terms, euler_coupling
 from sitl.frames import euler_to_quat, quat_to_euler
 from sitl.params import PAPER, QuadParams
 
+#: The inputs held over a step as the right-hand side reads them: the specific force
+#: (ax, ay, az) [m/s^2] of the thrust (39) and the external force, the angular accelerations
+#: (dwx0, dwy0, dwz0) [rad/s^2] of the rotor and external torques (41), and the rotors' net
+#: momentum over Ix and Iy [1/s] (E2).
+HeldInputs = tuple[float, float, float, float, float, float, float, float]
+
 #: Terms of this variant that can be switched off by name.
 TERMS: dict[str, str] = {
     "body-coriolis": "the transport term -Omega x v of the translational equation",
@@ -78,53 +84,65 @@ class RigidBodyModel:
         thrust_scale: float = 1.0,
     ) -> State:
         """d(state)/dt."""
-        return self.right_hand_side(rotor_speeds, force_b, torque_b, thrust_scale)(*state[3:])
+        _, _, _, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = state
+        held = self.held_inputs(rotor_speeds, force_b, torque_b, thrust_scale)
+        return self.rates(held, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz)
 
-    def right_hand_side(self, rotor_speeds, force_b=ZERO3, torque_b=ZERO3, thrust_scale=1.0):
-        """The model for inputs held fixed: f(vx, vy, vz, qw, qx, qy, qz, wx, wy, wz)."""
+    def held_inputs(
+        self,
+        rotor_speeds: tuple[float, float, float, float],
+        force_b: Vec3 = ZERO3,
+        torque_b: Vec3 = ZERO3,
+        thrust_scale: float = 1.0,
+    ) -> HeldInputs:
+        """What the right-hand side reads of inputs held fixed over a step (see HeldInputs)."""
         p = self.params
         w1, w2, w3, w4 = rotor_speeds
         q1, q2, q3, q4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
         b = p.b * thrust_scale
-        ax = force_b[0] / p.m
-        ay = force_b[1] / p.m
-        az = (b * (q1 + q2 + q3 + q4) + force_b[2]) / p.m  # eq (39)
-        dwx0 = (p.l * b * (q4 - q2) + torque_b[0]) / p.Ix  # eq (41)
-        dwy0 = (p.l * b * (q3 - q1) + torque_b[1]) / p.Iy
-        dwz0 = (p.d * thrust_scale * (q2 + q4 - q1 - q3) + torque_b[2]) / p.Iz
         h = self._rotor_gyro * p.Iw * (w1 - w2 + w3 - w4)  # E2: net rotor momentum along z
-        hx, hy = h / p.Ix, h / p.Iy
-        g, kt = p.g, self._transport
+        return (
+            force_b[0] / p.m,
+            force_b[1] / p.m,
+            (b * (q1 + q2 + q3 + q4) + force_b[2]) / p.m,  # eq (39)
+            (p.l * b * (q4 - q2) + torque_b[0]) / p.Ix,  # eq (41)
+            (p.l * b * (q3 - q1) + torque_b[1]) / p.Iy,
+            (p.d * thrust_scale * (q2 + q4 - q1 - q3) + torque_b[2]) / p.Iz,
+            h / p.Ix,
+            h / p.Iy,
+        )
+
+    def rates(self, held: HeldInputs, vx: float, vy: float, vz: float, qw: float, qx: float,
+              qy: float, qz: float, wx: float, wy: float, wz: float) -> State:
+        """d(state)/dt at (v_BF, q, Omega) for inputs held fixed; position does not enter."""
+        ax, ay, az, dwx0, dwy0, dwz0, hx, hy = held
+        g, kt = self.params.g, self._transport
         ex, ey, ez = self._ex, self._ey, self._ez
-
-        def f(vx, vy, vz, qw, qx, qy, qz, wx, wy, wz):
-            # Third row of R = R_S^B(q): gravity in BF is -g times it.
-            r20 = 2.0 * (qx * qz - qw * qy)
-            r21 = 2.0 * (qy * qz + qw * qx)
-            r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-            r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-            r01 = 2.0 * (qx * qy - qw * qz)
-            r02 = 2.0 * (qx * qz + qw * qy)
-            r10 = 2.0 * (qx * qy + qw * qz)
-            r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-            r12 = 2.0 * (qy * qz - qw * qx)
-            return (
-                r00 * vx + r01 * vy + r02 * vz,
-                r10 * vx + r11 * vy + r12 * vz,
-                r20 * vx + r21 * vy + r22 * vz,
-                -g * r20 - kt * (wy * vz - wz * vy) + ax,
-                -g * r21 - kt * (wz * vx - wx * vz) + ay,
-                -g * r22 - kt * (wx * vy - wy * vx) + az,
-                0.5 * (-qx * wx - qy * wy - qz * wz),
-                0.5 * (qw * wx + qy * wz - qz * wy),
-                0.5 * (qw * wy - qx * wz + qz * wx),
-                0.5 * (qw * wz + qx * wy - qy * wx),
-                dwx0 - ex * wy * wz - hx * wy,
-                dwy0 - ey * wx * wz + hy * wx,
-                dwz0 - ez * wx * wy,
-            )
-
-        return f
+        # Third row of R = R_S^B(q): gravity in BF is -g times it.
+        r20 = 2.0 * (qx * qz - qw * qy)
+        r21 = 2.0 * (qy * qz + qw * qx)
+        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+        r01 = 2.0 * (qx * qy - qw * qz)
+        r02 = 2.0 * (qx * qz + qw * qy)
+        r10 = 2.0 * (qx * qy + qw * qz)
+        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+        r12 = 2.0 * (qy * qz - qw * qx)
+        return (
+            r00 * vx + r01 * vy + r02 * vz,
+            r10 * vx + r11 * vy + r12 * vz,
+            r20 * vx + r21 * vy + r22 * vz,
+            -g * r20 - kt * (wy * vz - wz * vy) + ax,
+            -g * r21 - kt * (wz * vx - wx * vz) + ay,
+            -g * r22 - kt * (wx * vy - wy * vx) + az,
+            0.5 * (-qx * wx - qy * wy - qz * wz),
+            0.5 * (qw * wx + qy * wz - qz * wy),
+            0.5 * (qw * wy - qx * wz + qz * wx),
+            0.5 * (qw * wz + qx * wy - qy * wx),
+            dwx0 - ex * wy * wz - hx * wy,
+            dwy0 - ey * wx * wz + hy * wx,
+            dwz0 - ez * wx * wy,
+        )
 
     def step(
         self,
@@ -136,24 +154,23 @@ class RigidBodyModel:
         thrust_scale: float = 1.0,
     ) -> State:
         """Advance one step of dt [s] with classic RK4; the quaternion is renormalised."""
-        # Written out for speed: the stages' arguments and the combination term by term, the
-        # same operations in the same order as RK4 over derivative().
-        f = self.right_hand_side(rotor_speeds, force_b, torque_b, thrust_scale)
+        held = self.held_inputs(rotor_speeds, force_b, torque_b, thrust_scale)
+        rates = self.rates
         x, y, z, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = state
         h = 0.5 * dt
-        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12 = f(
-            vx, vy, vz, qw, qx, qy, qz, wx, wy, wz)
-        b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12 = f(
-            vx + h * a3, vy + h * a4, vz + h * a5, qw + h * a6, qx + h * a7, qy + h * a8,
+        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12 = rates(
+            held, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz)
+        b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12 = rates(
+            held, vx + h * a3, vy + h * a4, vz + h * a5, qw + h * a6, qx + h * a7, qy + h * a8,
             qz + h * a9, wx + h * a10, wy + h * a11, wz + h * a12,
         )
-        c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12 = f(
-            vx + h * b3, vy + h * b4, vz + h * b5, qw + h * b6, qx + h * b7, qy + h * b8,
+        c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12 = rates(
+            held, vx + h * b3, vy + h * b4, vz + h * b5, qw + h * b6, qx + h * b7, qy + h * b8,
             qz + h * b9, wx + h * b10, wy + h * b11, wz + h * b12,
         )
-        d0, d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12 = f(
-            vx + dt * c3, vy + dt * c4, vz + dt * c5, qw + dt * c6, qx + dt * c7, qy + dt * c8,
-            qz + dt * c9, wx + dt * c10, wy + dt * c11, wz + dt * c12,
+        d0, d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12 = rates(
+            held, vx + dt * c3, vy + dt * c4, vz + dt * c5, qw + dt * c6, qx + dt * c7,
+            qy + dt * c8, qz + dt * c9, wx + dt * c10, wy + dt * c11, wz + dt * c12,
         )
         c = dt / 6.0
         x1 = x + c * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
