@@ -943,6 +943,8 @@ class Firmware:
             estimator_variances=(pos.vel_std, pos.pos_std, 0.1, 0.05, 0.0),
             truth=self.truth, fence_enabled=bool(self.fence.config.enable),
             fence_breached=self.fence.active, mission_count=len(self.missions[0]),
+            vibration=self.sensors.imu.vibration.levels(),
+            accel_clipping=self.sensors.imu.vibration.clipping,
         )
 
 

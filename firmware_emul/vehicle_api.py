@@ -119,6 +119,8 @@ class Telemetry:
     fence_enabled: bool = False
     fence_breached: bool = False
     mission_count: int = 0  # items of the stored mission (item 0 is home)
+    vibration: Vec3 = (0.0, 0.0, 0.0)  # accel vibration levels, FRD [m/s^2] (VIBRATION)
+    accel_clipping: int = 0  # accel samples beyond the IMU's range since boot
 
 
 @dataclass(frozen=True, slots=True)

@@ -193,3 +193,32 @@ def test_mission_current_reports_the_total_and_the_state(rig: Rig) -> None:
     rig.run(600)
     current = [m for m in rig.received if m.get_type() == "MISSION_CURRENT"][-1]
     assert (current.seq, current.total, current.mission_state) == (4, 5, 5)
+
+
+def test_vibration_on_request_and_in_extra3(rig: Rig) -> None:
+    rig.vehicle.state = replace(rig.vehicle.state, vibration=(0.5, 1.25, float("nan")),
+                                accel_clipping=7)
+    rig.gcs.mav.command_long_send(1, 1, 512, 0, 241, 0, 0, 0, 0, 0, 0)  # REQUEST_MESSAGE
+    got = rig.run_until(lambda m: m.get_type() == "VIBRATION", max_ticks=3)[0]
+    assert (got.vibration_x, got.vibration_y, got.vibration_z) == (0.5, 1.25, 0.0)
+    assert (got.clipping_0, got.clipping_1, got.clipping_2) == (7, 0, 0)
+    assert "VIBRATION" not in _rates(rig)  # off by default, as ArduPilot
+    rig.gcs.mav.request_data_stream_send(1, 1, 12, 2, 1)  # EXTRA3 at 2 Hz
+    rig.step(3)
+    _assert_rate(_rates(rig)["VIBRATION"], 2.0)
+
+
+@pytest.mark.parametrize(("message_id", "reason"), [
+    (116, "SCALED_IMU2: this board has one IMU"),
+    (129, "SCALED_IMU3: this board has one IMU"),
+    (137, "SCALED_PRESSURE2: this board has one barometer"),
+])
+def test_messages_of_absent_sensors_are_refused_with_a_reason(rig: Rig, message_id: int,
+                                                              reason: str) -> None:
+    for command in (512, 511):  # REQUEST_MESSAGE, SET_MESSAGE_INTERVAL
+        rig.gcs.mav.command_long_send(1, 1, command, 0, message_id, 100_000, 0, 0, 0, 0, 0)
+        ack = rig.run_until(lambda m, c=command: m.get_type() == "COMMAND_ACK" and m.command == c,
+                            max_ticks=3)[0]
+        assert ack.result == 4  # FAILED
+        text = rig.run_until(lambda m: m.get_type() == "STATUSTEXT", max_ticks=3)[0]
+        assert text.text == reason

@@ -104,6 +104,8 @@ class Mpu6000Backend(SensorBackend[ImuSample]):
         self.frame_bytes = 14 if settings.fifo_temperature else 12
         self._frame = struct.Struct(">7h" if settings.fifo_temperature else ">6h")
         self.fifo_resets = 0
+        # ArduPilot counts an accel sample beyond the range less 0.5 g as clipped
+        self.clip_limit_mps2 = (settings.accel_range_g - 0.5) * STANDARD_GRAVITY
 
     def probe(self) -> ProbeResult:
         dev = self.dev
@@ -176,8 +178,91 @@ class Mpu6000Backend(SensorBackend[ImuSample]):
         return out
 
 
-class InertialSensor(SensorFrontend[ImuSample]):
-    """The IMU frontend: ``read()`` returns every sample since the last read (FRD, SI)."""
+VIBE_FLOOR_HZ = 5.0
+"""Cut-off of the accel filter the vibration is measured against [Hz] (ArduPilot's
+AP_INERTIAL_SENSOR_ACCEL_VIBE_FLOOR_FILT_HZ)."""
+VIBE_HZ = 2.0
+"""Cut-off of the filter of the squared deviation [Hz] (AP_INERTIAL_SENSOR_ACCEL_VIBE_FILT_HZ)."""
 
-    def __init__(self, backend: SensorBackend[ImuSample], stale_after_us: int = 20_000) -> None:
+
+def _alpha(cutoff_hz: float, dt: float) -> float:
+    """First-order low-pass gain for one step of ``dt`` [s] (ArduPilot's calc_lowpass_alpha)."""
+    rc = 1.0 / (2.0 * math.pi * cutoff_hz)
+    return dt / (dt + rc)
+
+
+class VibrationMonitor:
+    """Accel vibration and clipping as ArduPilot's AP_InertialSensor computes them for the
+    VIBRATION message: per axis, the accel low-passed at 5 Hz is the floor; the deviation from
+    it, squared and low-passed at 2 Hz, is the vibration's mean square; the level is its root
+    [m/s^2]. A sample beyond ``clip_limit`` [m/s^2] on any axis counts as one clipping event.
+
+    Args:
+        sample_period_us: the IMU's sample period [us].
+        clip_limit: the clipping threshold [m/s^2].
+    """
+
+    def __init__(self, sample_period_us: int, clip_limit: float) -> None:
+        dt = sample_period_us * 1e-6
+        self._floor_alpha = _alpha(VIBE_FLOOR_HZ, dt)
+        self._vibe_alpha = _alpha(VIBE_HZ, dt)
+        self._clip_limit = clip_limit
+        self._floor = (0.0, 0.0, 0.0)
+        self._mean_square = (0.0, 0.0, 0.0)
+        self._started = False
+        self.clipping = 0
+
+    def add(self, samples: list[ImuSample]) -> None:
+        """Feed samples (oldest first)."""
+        if not samples:
+            return
+        if not self._started:
+            self._floor = samples[0].accel
+            self._started = True
+        fa, va, limit = self._floor_alpha, self._vibe_alpha, self._clip_limit
+        fx, fy, fz = self._floor
+        mx, my, mz = self._mean_square
+        for sample in samples:
+            x, y, z = sample.accel
+            if abs(x) > limit or abs(y) > limit or abs(z) > limit:
+                self.clipping += 1
+            fx += fa * (x - fx)
+            fy += fa * (y - fy)
+            fz += fa * (z - fz)
+            dx, dy, dz = x - fx, y - fy, z - fz
+            mx += va * (dx * dx - mx)
+            my += va * (dy * dy - my)
+            mz += va * (dz * dz - mz)
+        self._floor = (fx, fy, fz)
+        self._mean_square = (mx, my, mz)
+
+    def levels(self) -> tuple[float, float, float]:
+        """The vibration level of each FRD axis [m/s^2]."""
+        mx, my, mz = self._mean_square
+        return (math.sqrt(mx), math.sqrt(my), math.sqrt(mz))
+
+
+class InertialSensor(SensorFrontend[ImuSample]):
+    """The IMU frontend: ``read()`` returns every sample since the last read (FRD, SI);
+    ``vibration`` measures every sample's vibration and clipping (the VIBRATION message).
+
+    Args:
+        backend: the chip.
+        stale_after_us: no sample for this long [us] is unhealthy.
+        sample_period_us: the chip's sample period [us].
+        clip_limit_mps2: accel clipping threshold [m/s^2] (default: a 16 g range less 0.5 g).
+    """
+
+    def __init__(self, backend: SensorBackend[ImuSample], stale_after_us: int = 20_000,
+                 sample_period_us: int = 1000,
+                 clip_limit_mps2: float = 15.5 * STANDARD_GRAVITY) -> None:
         super().__init__("IMU", backend, stale_after_us, max_pending=1024)
+        self.vibration = VibrationMonitor(sample_period_us, clip_limit_mps2)
+
+    def update(self) -> None:
+        """One scheduler tick: the frontend's update, then the new samples' vibration."""
+        before = self._samples
+        super().update()
+        new = self._samples - before
+        if new:
+            self.vibration.add(self._pending[-new:])

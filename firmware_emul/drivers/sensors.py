@@ -42,8 +42,10 @@ class Sensors:
 def build_default_sensors(board: Board) -> Sensors:
     """Drivers for the default board's chips, at the board's bus positions."""
     battery_settings = Ina226Settings(shunt_ohm=board.config.ina226_shunt_ohm)
+    imu = Mpu6000Backend(board.spi.device(IMU_CS, "mpu6000"))
     return Sensors(
-        imu=InertialSensor(Mpu6000Backend(board.spi.device(IMU_CS, "mpu6000"))),
+        imu=InertialSensor(imu, sample_period_us=imu.sample_period_us,
+                           clip_limit_mps2=imu.clip_limit_mps2),
         baro=Barometer(Ms5611Backend(board.spi.device(BARO_CS, "ms5611"))),
         battery=BatteryMonitor(Ina226Backend(board.i2c.device(INA226_ADDRESS, "ina226"),
                                              battery_settings)),

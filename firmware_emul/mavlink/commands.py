@@ -22,7 +22,7 @@ from firmware_emul.mavlink.heartbeat import (
     MAV_TYPE_QUADROTOR,
     heartbeat_base_mode,
 )
-from firmware_emul.mavlink.streams import NAMES_BY_ID
+from firmware_emul.mavlink.streams import ABSENT_SENSOR_MESSAGES, NAMES_BY_ID
 from firmware_emul.vehicle_api import CommandOutcome, Result
 
 if TYPE_CHECKING:
@@ -288,6 +288,8 @@ class CommandService:
         message_id, interval = r.params[0], r.params[1]
         if not _ok_int(message_id, 0, 2**24 - 1) or not _ok_int(interval, -1, 2**31 - 1):
             return _denied(f"Message interval: bad id/interval {message_id!r}, {interval!r}")
+        if int(message_id) in ABSENT_SENSOR_MESSAGES:
+            return CommandOutcome(Result.FAILED, ABSENT_SENSOR_MESSAGES[int(message_id)])
         return CommandOutcome(self._server.streams.set_message_interval(
             source.link, int(message_id), int(interval)))
 
@@ -316,6 +318,8 @@ class CommandService:
         if number == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
             self._after_ack.append((self._heartbeat_message(), source))
             return CommandOutcome(Result.ACCEPTED)
+        if number in ABSENT_SENSOR_MESSAGES:
+            return CommandOutcome(Result.FAILED, ABSENT_SENSOR_MESSAGES[number])
         name = NAMES_BY_ID.get(number)
         if name is None:
             return CommandOutcome(Result.UNSUPPORTED)

@@ -53,6 +53,7 @@ GROUP_OF: MappingProxyType[str, str] = MappingProxyType({
     "ATTITUDE": "EXTRA1", "SIMSTATE": "EXTRA1",
     "VFR_HUD": "EXTRA2",
     "SYSTEM_TIME": "EXTRA3", "BATTERY_STATUS": "EXTRA3", "EKF_STATUS_REPORT": "EXTRA3",
+    "VIBRATION": "EXTRA3",
 })
 """The group of each grouped message (as ArduCopter's GCS_Mavlink.cpp STREAM_*_msgs)."""
 
@@ -336,6 +337,14 @@ def _simstate(mav: MAVLink, t: Telemetry, now_us: int) -> MAVLinkMessage | None:
                                _deg7(truth.lat_deg), _deg7(truth.lon_deg))
 
 
+def _vibration(mav: MAVLink, t: Telemetry, now_us: int) -> MAVLinkMessage:
+    """VIBRATION of the one IMU: levels [m/s^2] and its clipping count as clipping_0 (1 and 2
+    are the absent second and third IMU's, 0)."""
+    vx, vy, vz = (v if math.isfinite(v) else 0.0 for v in t.vibration)
+    clip = _int(t.accel_clipping, 0, 2**32 - 1)
+    return mav.vibration_encode(max(0, t.t_us), vx, vy, vz, clip, 0, 0)
+
+
 Builder = Callable[[MAVLink, Telemetry, int], MAVLinkMessage | None]
 
 BUILDERS: MappingProxyType[str, Builder] = MappingProxyType({
@@ -348,7 +357,7 @@ BUILDERS: MappingProxyType[str, Builder] = MappingProxyType({
     "EXTENDED_SYS_STATE": _extended_sys_state, "HOME_POSITION": _home_position,
     "GPS_GLOBAL_ORIGIN": _gps_global_origin, "MISSION_CURRENT": _mission_current,
     "NAV_CONTROLLER_OUTPUT": _nav_controller_output, "EKF_STATUS_REPORT": _ekf_status_report,
-    "SIMSTATE": _simstate,
+    "SIMSTATE": _simstate, "VIBRATION": _vibration,
 })
 """Every streamable message and how it is built (None when the data is not there yet, e.g.
 HOME_POSITION before home is set, SIMSTATE without a truth sample)."""
@@ -358,6 +367,13 @@ MESSAGE_IDS: MappingProxyType[str, int] = MappingProxyType({
 })
 NAMES_BY_ID: MappingProxyType[int, str] = MappingProxyType(
     {number: name for name, number in MESSAGE_IDS.items()})
+ABSENT_SENSOR_MESSAGES: MappingProxyType[int, str] = MappingProxyType({
+    mavlink2.MAVLINK_MSG_ID_SCALED_IMU2: "SCALED_IMU2: this board has one IMU",
+    mavlink2.MAVLINK_MSG_ID_SCALED_IMU3: "SCALED_IMU3: this board has one IMU",
+    mavlink2.MAVLINK_MSG_ID_SCALED_PRESSURE2: "SCALED_PRESSURE2: this board has one barometer",
+})
+"""Messages of sensors this board does not have: a request for one is refused (FAILED) with
+this reason as STATUSTEXT."""
 
 
 def _interval_of_rate(rate_hz: float) -> int:
