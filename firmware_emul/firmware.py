@@ -12,6 +12,7 @@ at their own rates, and the tasks below run at theirs:
 | position | 50 Hz | horizontal position controller (lean angles) |
 | land_detector | 50 Hz | landed state and auto-disarm |
 | failsafes | 10 Hz | GCS, battery and sensor-link monitors |
+| rc_input | 10 Hz | the flight-mode switch (FLTMODE_CH) |
 
 ``Firmware`` implements ``vehicle_api.VehicleApi`` for the MAVLink layer and
 ``handle(SensorFrame) -> ActuatorFrame`` for the physics link.
@@ -57,6 +58,7 @@ from firmware_emul.vehicle.land_detector import LandDetector, LandDetectorConfig
 from firmware_emul.vehicle.modes import Mode, ModeManager, mode_info, system_status
 from firmware_emul.vehicle.param_defs import default_store
 from firmware_emul.vehicle.params import ParamStore
+from firmware_emul.vehicle.radio import ModeSwitch, RcChannelConfig, stick, throttle
 from firmware_emul.vehicle_api import (
     ACCEPTED,
     CommandOutcome,
@@ -177,6 +179,7 @@ class Firmware:
         self.pilot = PilotInput()
         self._pilot_us = -PILOT_INPUT_TIMEOUT_US
         self.rc_channels: tuple[int, ...] = (0,) * 8
+        self.mode_switch = ModeSwitch()
         self.landed = True
         self.missions: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
         s = self.board.scheduler
@@ -184,6 +187,7 @@ class Firmware:
         s.add_task("position", 20_000, self._position_loop)
         s.add_task("land_detector", 20_000, self._land_detector)
         s.add_task("failsafes", 100_000, self._failsafes)
+        s.add_task("rc_input", 100_000, self._rc_input)
         for name, result in self.probe_results.items():
             if not result.ok and name != "GPS":  # the GPS is found by its data, later
                 self._text(MAV_SEVERITY_CRITICAL, f"{name}: probe failed: {result.reason}")
@@ -236,6 +240,8 @@ class Firmware:
         p = self.params
         v = self._param_values()
         self.spin_arm = p.as_float("MOT_SPIN_ARM")
+        # roll, pitch, throttle, yaw on channels 1-4 (ArduPilot's RCMAP defaults)
+        self.rc_config = tuple(RcChannelConfig.from_params(p, n) for n in range(1, 5))
         self.compass_offsets = tuple(p.as_float(f"COMPASS_OFS_{a}") * 1e-3 for a in "XYZ")
         self.ahrs.gains = self._ahrs_gains()
         self.arming.set_config(ArmingConfig.from_params(p))
@@ -784,10 +790,23 @@ class Firmware:
             elif pwm != 65535 and 800 <= pwm <= 2200:  # 65535: leave as it is
                 chans[i] = int(pwm)
         self.rc_channels = tuple(chans)
-        norm = [(c - 1500) / 500.0 if c else 0.0 for c in chans[:4]]
+        roll_cfg, pitch_cfg, throttle_cfg, yaw_cfg = self.rc_config
+        roll = stick(chans[0], roll_cfg) if chans[0] else 0.0
+        pitch = stick(chans[1], pitch_cfg) if chans[1] else 0.0
+        yaw = stick(chans[3], yaw_cfg) if chans[3] else 0.0
         # A released throttle is a centred stick (hold altitude), never "throttle 0".
-        throttle = (chans[2] - 1000) / 1000.0 if chans[2] else 0.5
-        self.manual_control(-norm[1], norm[0], throttle, norm[3])
+        thr = throttle(chans[2], throttle_cfg) if chans[2] else 0.5
+        # Pitch stick up (high PWM) is nose up: MANUAL_CONTROL x is forward.
+        self.manual_control(-pitch, roll, thr, yaw)
+
+    def _rc_input(self) -> None:
+        """The flight-mode switch: a new position of channel FLTMODE_CH selects FLTMODEn."""
+        channel = int(self.params.get("FLTMODE_CH"))
+        if not 1 <= channel <= len(self.rc_channels):
+            return
+        position = self.mode_switch.update(self.rc_channels[channel - 1], self.now_us)
+        if position is not None:
+            self._change_mode(int(self.params.get(f"FLTMODE{position + 1}")), "RC_COMMAND")
 
     def set_home(self, lat_deg, lon_deg, alt_msl_m) -> CommandOutcome:
         if lat_deg is None:

@@ -27,7 +27,8 @@ voltage                                      256)      below it
 Mandatory checks, run even with ARMING_CHECK = 0 and with forced arming (param2 = 2989), as
 ArduCopter's arm_checks "always check" and mandatory_gps_checks do:
 "Arm: Mode not armable" (the mode's allows_arming is False) and "PreArm: Need Position Estimate"
-(the mode needs position and the position estimate is not valid).
+(the mode needs position and the position estimate is not valid). AUTO is armable only with
+AUTO_OPTIONS bit 0, as in ArduCopter.
 
 Disarming in flight needs the force magic (param2 = 21196), as ArduCopter refuses a MAVLink
 disarm while not landed.
@@ -38,7 +39,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from firmware_emul.vehicle.modes import mode_info
+from firmware_emul.vehicle.modes import Mode, mode_info
 from firmware_emul.vehicle.params import ParamStore
 
 FORCE_ARM_MAGIC = 2989
@@ -52,6 +53,8 @@ ARMING_CHECK_COMPASS = 4
 ARMING_CHECK_GPS = 8
 ARMING_CHECK_INS = 16
 ARMING_CHECK_BATTERY = 256
+AUTO_OPTIONS_ALLOW_ARMING = 1
+"""AUTO_OPTIONS bit 0: AUTO may be armed in."""
 
 GPS_FIX_3D = 3
 """GPS_RAW_INT fix_type of a 3D fix (higher values: DGPS, RTK)."""
@@ -71,6 +74,7 @@ class ArmingConfig:
             (ARMING_ACC_ERR, default 0.75)
         arm_voltage_min: lowest battery voltage for arming [V], 0 = no check (BATT_ARM_VOLT)
         gravity: g [m/s^2] (default 9.80665)
+        auto_arming: AUTO may be armed in (AUTO_OPTIONS bit 0, "allow arming")
     """
 
     arming_check: int = 1
@@ -79,6 +83,7 @@ class ArmingConfig:
     accel_error_max: float = 0.75
     arm_voltage_min: float = 0.0
     gravity: float = STANDARD_GRAVITY
+    auto_arming: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.arming_check, bool) or not isinstance(self.arming_check, int) or (
@@ -94,13 +99,14 @@ class ArmingConfig:
     @classmethod
     def from_params(cls, params: ParamStore) -> ArmingConfig:
         """The config from ARMING_CHECK, ANGLE_MAX [cdeg], ARMING_RATE_MAX [deg/s],
-        ARMING_ACC_ERR [m/s^2] and BATT_ARM_VOLT [V]."""
+        ARMING_ACC_ERR [m/s^2], BATT_ARM_VOLT [V] and AUTO_OPTIONS (bit 0)."""
         return cls(
             arming_check=int(params.get("ARMING_CHECK")),
             angle_max=math.radians(params.get("ANGLE_MAX") / 100.0),
             rate_max=math.radians(params.get("ARMING_RATE_MAX")),
             accel_error_max=float(params.get("ARMING_ACC_ERR")),
             arm_voltage_min=float(params.get("BATT_ARM_VOLT")),
+            auto_arming=bool(int(params.get("AUTO_OPTIONS")) & AUTO_OPTIONS_ALLOW_ARMING),
         )
 
     def enabled(self, bit: int) -> bool:
@@ -155,11 +161,12 @@ class PrearmInputs:
                 raise ValueError(f"PrearmInputs.{f.name} must be a finite number, got {value!r}")
 
 
-def mandatory_checks(inputs: PrearmInputs, mode: int) -> list[str]:
-    """Failures of the checks that ARMING_CHECK = 0 and forced arming do not skip."""
+def mandatory_checks(inputs: PrearmInputs, mode: int, auto_arming: bool = False) -> list[str]:
+    """Failures of the checks that ARMING_CHECK = 0 and forced arming do not skip;
+    ``auto_arming``: AUTO may be armed in (AUTO_OPTIONS bit 0)."""
     info = mode_info(mode)
     failures: list[str] = []
-    if not info.allows_arming:
+    if not info.allows_arming and not (auto_arming and mode == Mode.AUTO):
         failures.append("Arm: Mode not armable")
     if info.requires_position and not inputs.position_valid:
         failures.append("PreArm: Need Position Estimate")
@@ -241,7 +248,7 @@ class Arming:
 
     def failures(self, inputs: PrearmInputs, mode: int, force: bool = False) -> list[str]:
         """Every reason that would refuse arming now (empty: arming would succeed)."""
-        failures = mandatory_checks(inputs, mode)
+        failures = mandatory_checks(inputs, mode, self._config.auto_arming)
         if not force:
             failures += prearm_checks(inputs, mode, self._config)
         return failures

@@ -4,7 +4,7 @@ a position estimate or allow arming, the HEARTBEAT base_mode bits and system_sta
 
 Sources (ArduCopter 4.x): mode numbers from ``Mode::Number`` (mode.h); ``requires_GPS()`` and
 ``allows_arming()`` per mode class (mode.h; GUIDED and GUIDED_NOGPS allow arming from a GCS,
-AUTO only with AUTO_OPTIONS bit 0, which this vehicle does not have); ``base_mode()`` and
+AUTO only with AUTO_OPTIONS bit 0; see vehicle.arming); ``base_mode()`` and
 ``vehicle_system_status()`` in GCS_Mavlink.cpp; the refusal texts of ``Copter::set_mode`` and
 ``mode_change_failed`` (mode.cpp).
 """

@@ -65,6 +65,37 @@ def _stream_rates() -> tuple[ParamDef, ...]:
     )
 
 
+def _rc_channels() -> tuple[ParamDef, ...]:
+    """RCn_MIN/MAX/TRIM/DZ/REVERSED of channels 1-8 (those RC_CHANNELS_OVERRIDE fills here),
+    with ArduCopter's defaults: 1100/1900/1500 us, dead zones 20 us on roll, pitch and yaw and
+    30 us on throttle (channels 1-4, the RCMAP defaults), 0 on the others."""
+    dead_zones = {1: 20, 2: 20, 3: 30, 4: 20}
+    out: list[ParamDef] = []
+    for n in range(1, 9):
+        out += [
+            _i(f"RC{n}_MIN", 1100, 800, 2200, "PWM", f"RC channel {n} lowest PWM"),
+            _i(f"RC{n}_MAX", 1900, 800, 2200, "PWM", f"RC channel {n} highest PWM"),
+            _i(f"RC{n}_TRIM", 1500, 800, 2200, "PWM", f"RC channel {n} centre (trim) PWM"),
+            _i(f"RC{n}_DZ", dead_zones.get(n, 0), 0, 200, "PWM",
+               f"RC channel {n} dead zone around the trim (throttle: above the minimum)"),
+            _i(f"RC{n}_REVERSED", 0, 0, 1, "", f"RC channel {n} reversed: 0 normal, 1 reversed"),
+        ]
+    return tuple(out)
+
+
+_MODE_NUMBERS = ("0 STABILIZE, 2 ALT_HOLD, 3 AUTO, 4 GUIDED, 5 LOITER, 6 RTL, 9 LAND, "
+                 "17 BRAKE, 20 GUIDED_NOGPS (the modes flown here; other Copter numbers are "
+                 "refused)")
+
+
+def _flight_modes() -> tuple[ParamDef, ...]:
+    return tuple(
+        _i(f"FLTMODE{n}", 0, 0, 30, "", f"Flight mode of mode-switch position {n}: "
+           f"{_MODE_NUMBERS}")
+        for n in range(1, 7)
+    )
+
+
 _FS_ACTIONS = "0 none, 1 LAND, 2 RTL, 3 SmartRTL or RTL (RTL here), 4 SmartRTL or LAND (LAND here)"
 
 PARAM_DEFS: tuple[ParamDef, ...] = (
@@ -143,6 +174,9 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _f("WPNAV_SPEED_UP", 250, 10, 1000, "cm/s", "Climb rate between waypoints"),
     _f("WPNAV_SPEED_DN", 150, 10, 500, "cm/s", "Descent rate between waypoints"),
     _f("WPNAV_RADIUS", 200, 5, 1000, "cm", "Distance at which a waypoint counts as reached"),
+    _i("AUTO_OPTIONS", 0, 0, 255, "",
+       "AUTO options bitmask: 1 allow arming in AUTO, 2 allow takeoff without raising the "
+       "throttle (always so here: AUTO needs no pilot), 4 ignore pilot yaw (always so here)"),
     _i("RTL_ALT", 1500, 200, 300000, "cm", "RTL return altitude above home"),
     _i("RTL_ALT_FINAL", 0, 0, 1000, "cm", "RTL final altitude, 0 = land"),
     _i("RTL_SPEED", 0, 0, 2000, "cm/s", "RTL horizontal speed, 0 = WPNAV_SPEED"),
@@ -150,6 +184,11 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _i("LAND_SPEED", 50, 30, 200, "cm/s", "Descent rate of the final landing stage"),
     _i("LAND_SPEED_HIGH", 0, 0, 500, "cm/s", "Descent rate above LAND_ALT_LOW, 0 = WPNAV_SPEED_DN"),
     _i("LAND_ALT_LOW", 1000, 100, 10000, "cm", "Altitude below which LAND_SPEED applies"),
+    # --- radio --------------------------------------------------------------------------
+    *_flight_modes(),
+    _i("FLTMODE_CH", 5, 0, 8, "",
+       "RC channel of the flight-mode switch, 0 = none (six positions, FLTMODE1..6)"),
+    *_rc_channels(),
     # --- motors and airframe -----------------------------------------------------------
     _f("MOT_SPIN_ARM", 0.10, 0, 0.2, "",
        "Command while armed on the ground (fraction of max rotor speed)"),
