@@ -35,6 +35,8 @@ from firmware_emul.estimation.attitude import AttitudeFilterGains, MahonyFilter
 from firmware_emul.estimation.position import PositionFilter, local_tangent_plane
 from firmware_emul.flight import (
     AUTO_COMMANDS,
+    DO_JUMP,
+    DO_LAND_START,
     FLOWN_FRAMES,
     Navigator,
     NavLimits,
@@ -269,6 +271,10 @@ class Firmware:
             rtl_speed=(p.as_float("RTL_SPEED") or p.as_float("WPNAV_SPEED")) / 100.0,
             rtl_alt_final=p.as_float("RTL_ALT_FINAL") / 100.0,
             rtl_loiter_s=p.as_float("RTL_LOIT_TIME") / 1000.0,
+            wp_yaw_behavior=int(p.get("WP_YAW_BEHAVIOR")),
+            yaw_slew=math.radians(p.as_float("ATC_SLEW_YAW") / 100.0),
+            circle_radius=p.as_float("CIRCLE_RADIUS") / 100.0,
+            circle_rate=math.radians(p.as_float("CIRCLE_RATE")),
         )
         if self.nav is None:
             self.nav = Navigator(self.position_ctl, limits)
@@ -696,12 +702,26 @@ class Firmware:
             return CommandOutcome(Result.TEMPORARILY_REJECTED, f"{what}: take off first")
         return None
 
-    def reposition(self, lat_deg: float, lon_deg: float, relative_alt_m: float) -> CommandOutcome:
+    def reposition(self, lat_deg: float, lon_deg: float, relative_alt_m: float,
+                   change_mode: bool = False) -> CommandOutcome:
         for v in (lat_deg, lon_deg, relative_alt_m):
             if not math.isfinite(v):
                 return CommandOutcome(Result.DENIED, "Reposition: non-finite target")
         if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
             return CommandOutcome(Result.DENIED, "Reposition: latitude/longitude out of range")
+        if change_mode and self.modes.mode != Mode.GUIDED:
+            # MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, as ArduCopter: check that the target can be
+            # flown in GUIDED, then switch to GUIDED and go there.
+            if not self.position_valid:
+                return CommandOutcome(Result.FAILED, "Reposition: no position estimate")
+            if self.landed:
+                return CommandOutcome(Result.TEMPORARILY_REJECTED, "Reposition: take off first")
+            changed = self._change_mode(Mode.GUIDED, "GCS_COMMAND")
+            if not changed.ok:
+                return changed
+        elif self.modes.mode != Mode.GUIDED:
+            return CommandOutcome(Result.DENIED, "Reposition: mode must be GUIDED (or the "
+                                  "change-mode flag set)")
         refusal = self._guided_only("Reposition")
         if refusal:
             return refusal
@@ -735,6 +755,35 @@ class Firmware:
             c, s = math.cos(yaw), math.sin(yaw)
             v_north, v_east = c * v_north - s * v_east, s * v_north + c * v_east
         self.nav.set_velocity(v_north, v_east, v_down, yaw_rad, self.now_us)
+        return ACCEPTED
+
+    def condition_yaw(self, angle_deg: float, rate_dps: float, direction: int,
+                      relative: bool) -> CommandOutcome:
+        if not (math.isfinite(angle_deg) and 0.0 <= angle_deg <= 360.0):
+            return CommandOutcome(Result.DENIED, f"Yaw: angle must be in 0..360 deg, got "
+                                  f"{angle_deg!r}")
+        if not math.isfinite(rate_dps):
+            return CommandOutcome(Result.DENIED, f"Yaw: bad rate {rate_dps!r}")
+        if self.modes.mode not in (Mode.GUIDED, Mode.AUTO):
+            return CommandOutcome(Result.FAILED, "Yaw: mode must be GUIDED or AUTO")
+        if not self.arming.armed or self.landed:
+            return CommandOutcome(Result.FAILED, "Yaw: not flying")
+        self.nav.set_fixed_yaw(angle_deg, rate_dps, direction, relative,
+                               self.ahrs.estimate().yaw)
+        return ACCEPTED
+
+    def set_roi(self, lat_deg: float | None, lon_deg: float | None) -> CommandOutcome:
+        if lat_deg is None or lon_deg is None:
+            self.nav.set_roi(None)
+            return ACCEPTED
+        if not (math.isfinite(lat_deg) and math.isfinite(lon_deg) and abs(lat_deg) <= 90.0
+                and abs(lon_deg) <= 180.0):
+            return CommandOutcome(Result.DENIED, f"ROI: bad location {lat_deg!r}, {lon_deg!r}")
+        if self.modes.mode not in (Mode.GUIDED, Mode.AUTO):
+            return CommandOutcome(Result.FAILED, "ROI: mode must be GUIDED or AUTO")
+        if self.origin is None:
+            return CommandOutcome(Result.FAILED, "ROI: no position origin yet")
+        self.nav.set_roi(local_tangent_plane(lat_deg, lon_deg, self.origin[0], self.origin[1]))
         return ACCEPTED
 
     def change_speed(self, speed_mps: float) -> CommandOutcome:
@@ -832,6 +881,15 @@ class Firmware:
         self.nav.mission_index = first
         return self._change_mode(Mode.AUTO, "MISSION_START")
 
+    def start_landing_sequence(self) -> CommandOutcome:
+        for index, item in enumerate(self.missions[0]):
+            if index > 0 and item.command == DO_LAND_START:
+                self.nav.mission_index = index
+                self.nav.mission_done = False
+                # ArduCopter flies this in its AUTO_RTL mode (27); this vehicle flies it in AUTO.
+                return self._change_mode(Mode.AUTO, "GCS_COMMAND")
+        return CommandOutcome(Result.FAILED, "Mission: no DO_LAND_START item")
+
     def set_mission(self, mission_type: int, items: list[MissionItem]) -> CommandOutcome:
         if mission_type not in self.missions:
             return CommandOutcome(Result.DENIED, f"Mission type {mission_type} unknown")
@@ -842,6 +900,12 @@ class Firmware:
                     return CommandOutcome(Result.DENIED,
                                           f"Mission: frame {item.frame} at #{item.seq} not "
                                           f"supported")
+                if item.seq > 0 and item.command == DO_JUMP and not (
+                        1 <= item.param1 < len(items) and item.param1 == int(item.param1)):
+                    # As ArduPilot's upload check: a jump to item 0 or past the end.
+                    return CommandOutcome(Result.DENIED,
+                                          f"Mission: DO_JUMP at #{item.seq} to a missing item "
+                                          f"{item.param1:g}")
                 if item.seq > 0 and item.command not in AUTO_COMMANDS:
                     self._text(MAV_SEVERITY_WARNING,
                                f"Mission: command {item.command} at #{item.seq} not supported")

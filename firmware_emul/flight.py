@@ -14,22 +14,85 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from enum import IntEnum
 from typing import NamedTuple
 
 from firmware_emul.control.position import PositionController
 from firmware_emul.estimation.position import local_tangent_plane
 from firmware_emul.vehicle.modes import Mode
 from firmware_emul.vehicle_api import MissionItem
+from sitl.frames import wrap_pi
 
-# MAV_CMD numbers the AUTO mode flies.
+# MAV_CMD numbers the AUTO mode flies. NAV commands move the vehicle and end when their
+# condition is met; the DO and CONDITION commands after a NAV command run when it starts (as
+# ArduPilot's AP_Mission runs them); DO_JUMP is followed when the next NAV command is looked for.
 NAV_WAYPOINT = 16
+NAV_LOITER_UNLIM = 17
+NAV_LOITER_TURNS = 18
 NAV_LOITER_TIME = 19
 NAV_RETURN_TO_LAUNCH = 20
 NAV_LAND = 21
 NAV_TAKEOFF = 22
+NAV_SPLINE_WAYPOINT = 82
+NAV_DELAY = 93
+CONDITION_YAW = 115
+DO_JUMP = 177
 DO_CHANGE_SPEED = 178
-AUTO_COMMANDS = (NAV_WAYPOINT, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF,
-                 DO_CHANGE_SPEED)
+DO_LAND_START = 189
+DO_SET_ROI_LOCATION = 195
+DO_SET_ROI_NONE = 197
+DO_SET_ROI = 201
+NAV_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME,
+                          NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF, NAV_SPLINE_WAYPOINT,
+                          NAV_DELAY})
+#: NAV commands that fly to the item's location (x, y, z).
+LOCATION_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME,
+                               NAV_LAND, NAV_TAKEOFF, NAV_SPLINE_WAYPOINT})
+#: NAV commands that fly to their location like a waypoint and end there (after a hold time).
+WAYPOINT_COMMANDS = frozenset({NAV_WAYPOINT, NAV_SPLINE_WAYPOINT, NAV_LOITER_TIME})
+DO_COMMANDS = frozenset({CONDITION_YAW, DO_CHANGE_SPEED, DO_LAND_START, DO_SET_ROI_LOCATION,
+                         DO_SET_ROI_NONE, DO_SET_ROI})
+AUTO_COMMANDS = NAV_COMMANDS | DO_COMMANDS | {DO_JUMP}
+
+#: WP_YAW_BEHAVIOR values (ArduCopter): where the nose points while flying to a waypoint.
+WP_YAW_NONE = 0  # never change the heading
+WP_YAW_LOOK_AT_NEXT_WP = 1  # face the next waypoint
+WP_YAW_LOOK_AT_NEXT_WP_EXCEPT_RTL = 2  # face the next waypoint, but not in RTL (the default)
+WP_YAW_LOOK_AHEAD = 3  # face along the ground track (course over ground)
+#: Closer than this [m] to the waypoint, LOOK_AT_NEXT_WP stops turning (ArduCopter
+#: WPNAV_YAW_DIST_MIN, 2 m), so the vehicle does not spin around the point it arrives at.
+YAW_LOOK_DIST_MIN_M = 2.0
+#: Below this ground speed [m/s], LOOK_AHEAD keeps the heading (ArduCopter
+#: YAW_LOOK_AHEAD_MIN_SPEED, 1 m/s).
+YAW_LOOK_AHEAD_MIN_SPEED = 1.0
+#: A CONDITION_YAW has reached its heading within this [rad] (ArduCopter: 2 deg).
+FIXED_YAW_REACHED_RAD = math.radians(2.0)
+#: A DO_JUMP repeat count of -1 repeats forever (ArduPilot AP_MISSION_JUMP_REPEAT_FOREVER).
+JUMP_REPEAT_FOREVER = -1
+
+
+class AutoYaw(IntEnum):
+    """What the heading follows in AUTO, GUIDED and RTL (ArduCopter's AutoYaw modes)."""
+
+    HOLD = 0  # keep the heading target
+    LOOK_AT_NEXT_WP = 1  # face the position target
+    ROI = 2  # face the region of interest (DO_SET_ROI / DO_SET_ROI_LOCATION)
+    FIXED = 3  # turn to a CONDITION_YAW heading at its rate
+    LOOK_AHEAD = 4  # face along the velocity
+    CIRCLE = 5  # face the centre of a LOITER_TURNS circle
+
+
+def auto_yaw_default(behavior: int, rtl: bool) -> AutoYaw:
+    """The heading mode WP_YAW_BEHAVIOR gives a leg (ArduCopter AutoYaw::default_mode);
+    ``rtl`` for the legs of RTL."""
+    if behavior == WP_YAW_NONE:
+        return AutoYaw.HOLD
+    if behavior == WP_YAW_LOOK_AT_NEXT_WP_EXCEPT_RTL:
+        return AutoYaw.HOLD if rtl else AutoYaw.LOOK_AT_NEXT_WP
+    if behavior == WP_YAW_LOOK_AHEAD:
+        return AutoYaw.LOOK_AHEAD
+    return AutoYaw.LOOK_AT_NEXT_WP
+
 
 # MAV_FRAME numbers of mission items, and how MISSION_ITEM_INT scales local x, y.
 MAV_FRAME_MISSION = 2
@@ -96,7 +159,10 @@ class NavLimits:
     """Limits from the parameters: ANGLE_MAX [rad], speeds [m/s], radius [m], RTL altitude [m],
     pilot yaw rate [rad/s], how far a climb-rate mode's altitude target may lead the altitude
     above and below [m] (the error that saturates the climb rate: PILOT_SPEED_UP/DN over
-    PSC_POSZ_P), hover thrust and maximum thrust [N]."""
+    PSC_POSZ_P), hover thrust and maximum thrust [N], RTL speed [m/s], final altitude [m] and
+    loiter time [s]; WP_YAW_BEHAVIOR, the heading slew rate of the automatic heading modes
+    (ATC_SLEW_YAW) [rad/s], and the LOITER_TURNS defaults CIRCLE_RADIUS [m] and CIRCLE_RATE
+    [rad/s, positive clockwise]."""
 
     angle_max: float
     wpnav_speed: float
@@ -115,6 +181,22 @@ class NavLimits:
     rtl_speed: float
     rtl_alt_final: float
     rtl_loiter_s: float
+    wp_yaw_behavior: int = WP_YAW_LOOK_AT_NEXT_WP_EXCEPT_RTL
+    yaw_slew: float = math.radians(60.0)
+    circle_radius: float = 10.0
+    circle_rate: float = math.radians(20.0)
+
+
+# A named tuple: built once per LOITER_TURNS item.
+class Circle(NamedTuple):
+    """A LOITER_TURNS circle: centre (north, east) [m from the origin], radius [m], angular
+    rate [rad/s, positive clockwise seen from above] and the angle to fly [rad]."""
+
+    north: float
+    east: float
+    radius: float
+    rate: float
+    angle_to_fly: float
 
 
 class Navigator:
@@ -147,6 +229,17 @@ class Navigator:
         self.landing = False
         self.taking_off = False
         self.origin_latlon: tuple[float, float] | None = None
+        self.auto_yaw = AutoYaw.HOLD
+        self.roi_ne: tuple[float, float] | None = None
+        self.fixed_yaw_offset = 0.0  # what a CONDITION_YAW still has to turn [rad]
+        self.fixed_yaw_rate = 0.0  # [rad/s]
+        self.jump_counts: dict[int, int] = {}  # DO_JUMP seq -> jumps made
+        self.do_end = 0  # the item after the DO commands of the current NAV command
+        self.circle: Circle | None = None
+        self.circle_angle = 0.0  # bearing of the circle's target point from the centre [rad]
+        self.circle_flown = 0.0  # angle flown around the circle [rad]
+        self.circling = False  # on the circle (False: still flying to its edge)
+        self.velocity_ff = (0.0, 0.0)  # the position target's own velocity [m/s, NE]
 
     # -- targets given by commands -----------------------------------------------------------
 
@@ -161,6 +254,9 @@ class Navigator:
         self.taking_off = False
         self.rtl_stage = "climb" if mode == Mode.RTL else ""
         self.loiter_until_us = None
+        self._end_circle()
+        self.auto_yaw = (auto_yaw_default(self.limits.wp_yaw_behavior, rtl=True)
+                         if mode == Mode.RTL else AutoYaw.HOLD)
         self.pos_ctl.reset()
         if mode == Mode.AUTO:
             # Resume at the current item; a finished (or emptied) mission starts again.
@@ -176,13 +272,18 @@ class Navigator:
         self.attitude_target = None
         self.velocity_target = None
         self.taking_off = True
+        self.auto_yaw = AutoYaw.HOLD
 
     def go_to(self, north: float, east: float, altitude: float, yaw: float | None) -> None:
-        """GUIDED position target [m NED from origin, m above home]."""
+        """GUIDED position target [m NED from origin, m above home]; heading ``yaw`` [rad],
+        or None: the heading follows WP_YAW_BEHAVIOR (as ArduCopter's GUIDED)."""
         self.target_ne = (north, east)
         self.target_alt = altitude
         if yaw is not None:
             self.target_yaw = yaw
+            self.auto_yaw = AutoYaw.HOLD
+        elif self.auto_yaw != AutoYaw.ROI:
+            self.auto_yaw = auto_yaw_default(self.limits.wp_yaw_behavior, rtl=False)
         self.attitude_target = None
         self.velocity_target = None
         self.taking_off = False
@@ -202,6 +303,7 @@ class Navigator:
         self.velocity_target_us = now_us
         if yaw is not None:
             self.target_yaw = yaw
+            self.auto_yaw = AutoYaw.HOLD
         self.attitude_target = None
         self.taking_off = False
 
@@ -209,6 +311,44 @@ class Navigator:
         """DO_CHANGE_SPEED: horizontal speed of position moves [m/s], within (0, 50]."""
         self.speed = max(0.1, min(speed, 50.0))
         self.pos_ctl.gains = replace(self.pos_ctl.gains, wpnav_speed=self.speed)
+
+    def set_fixed_yaw(self, angle_deg: float, rate_dps: float, direction: int, relative: bool,
+                      heading: float) -> None:
+        """CONDITION_YAW, as ArduCopter's AutoYaw::set_fixed_yaw: turn to ``angle_deg`` [deg
+        clockwise from north], or by it with ``relative`` (``direction`` -1 counter-clockwise,
+        else clockwise); an absolute heading is turned to the short way unless ``direction``
+        is -1 (counter-clockwise) or 1 (clockwise). ``rate_dps`` [deg/s] 0 means ATC_SLEW_YAW,
+        and no rate is faster than that. ``heading`` is the vehicle's heading now [rad]."""
+        if self.target_yaw is None or (relative and self.auto_yaw == AutoYaw.HOLD):
+            self.target_yaw = heading
+        if relative:
+            offset = math.radians(angle_deg) * (1.0 if direction >= 0 else -1.0)
+        else:
+            offset = wrap_pi(math.radians(angle_deg) - self.target_yaw)
+            if direction < 0 and offset > 0.0:
+                offset -= 2.0 * math.pi
+            elif direction > 0 and offset < 0.0:
+                offset += 2.0 * math.pi
+        slew = self.limits.yaw_slew
+        self.fixed_yaw_rate = slew if rate_dps <= 0.0 else min(slew, math.radians(rate_dps))
+        self.fixed_yaw_offset = offset
+        self.auto_yaw = AutoYaw.FIXED
+
+    def fixed_yaw_reached(self, heading: float) -> bool:
+        """The CONDITION_YAW turn is done and ``heading`` [rad] is within 2 deg of it."""
+        if self.auto_yaw != AutoYaw.FIXED:
+            return True
+        return (self.fixed_yaw_offset == 0.0 and self.target_yaw is not None
+                and abs(wrap_pi(heading - self.target_yaw)) <= FIXED_YAW_REACHED_RAD)
+
+    def set_roi(self, north_east: tuple[float, float] | None) -> None:
+        """DO_SET_ROI / DO_SET_ROI_LOCATION: face a point (north, east) [m from the origin];
+        None (DO_SET_ROI_NONE) gives the heading back to WP_YAW_BEHAVIOR."""
+        self.roi_ne = north_east
+        if north_east is None:
+            self.auto_yaw = auto_yaw_default(self.limits.wp_yaw_behavior, rtl=False)
+        else:
+            self.auto_yaw = AutoYaw.ROI
 
     def set_attitude(self, roll: float, pitch: float, yaw: float, yaw_rate: float | None,
                      climb: float, now_us: int) -> None:
@@ -253,9 +393,64 @@ class Navigator:
             v_north, v_east, _ = self.velocity_target  # type: ignore[misc]
             lean = self.pos_ctl.update_velocity((v_north, v_east), vel, nav.yaw, dt)
             self.target_ne = pos
+        elif self.circling and mode == Mode.AUTO:
+            self._step_circle(dt)
+            lean = self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt, self.velocity_ff)
         else:
             lean = self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt)
         self.lean = (lean.roll, lean.pitch)
+        if self.auto_yaw != AutoYaw.HOLD and mode in (Mode.AUTO, Mode.GUIDED, Mode.RTL):
+            self._update_heading(nav, dt)
+
+    def _update_heading(self, nav: NavState, dt: float) -> None:
+        """Move the heading target by the automatic heading mode (at the position-loop rate,
+        ``dt`` [s]), at most ATC_SLEW_YAW per second (a CONDITION_YAW at its own rate)."""
+        mode = self.auto_yaw
+        if mode == AutoYaw.FIXED:
+            offset = self.fixed_yaw_offset
+            if offset != 0.0:
+                limit = self.fixed_yaw_rate * dt
+                step = max(-limit, min(limit, offset))
+                self.fixed_yaw_offset = offset - step
+                self.target_yaw = wrap_pi((self.target_yaw or 0.0) + step)
+            return
+        if mode == AutoYaw.LOOK_AHEAD:
+            if math.hypot(nav.v_north, nav.v_east) <= YAW_LOOK_AHEAD_MIN_SPEED:
+                return
+            desired = math.atan2(nav.v_east, nav.v_north)
+        else:
+            if mode == AutoYaw.ROI:
+                point, closest = self.roi_ne, 0.5
+            elif mode == AutoYaw.CIRCLE and self.circle is not None:
+                point, closest = (self.circle.north, self.circle.east), 0.5
+            else:
+                point, closest = self.target_ne, YAW_LOOK_DIST_MIN_M
+            if point is None:
+                return
+            d_north, d_east = point[0] - nav.north, point[1] - nav.east
+            if math.hypot(d_north, d_east) < closest:
+                return
+            desired = math.atan2(d_east, d_north)
+        current = self.target_yaw if self.target_yaw is not None else nav.yaw
+        limit = self.limits.yaw_slew * dt
+        self.target_yaw = wrap_pi(current + max(-limit, min(limit, wrap_pi(desired - current))))
+
+    def _step_circle(self, dt: float) -> None:
+        """Move the LOITER_TURNS target point along its circle by one position-loop tick."""
+        c = self.circle
+        if c is None:
+            return
+        self.circle_angle += c.rate * dt
+        self.circle_flown += abs(c.rate) * dt
+        cos_a, sin_a = math.cos(self.circle_angle), math.sin(self.circle_angle)
+        self.target_ne = (c.north + c.radius * cos_a, c.east + c.radius * sin_a)
+        speed = c.rate * c.radius
+        self.velocity_ff = (-speed * sin_a, speed * cos_a)
+
+    def _end_circle(self) -> None:
+        self.circle = None
+        self.circling = False
+        self.velocity_ff = (0.0, 0.0)
 
     def setpoint(self, mode: Mode, nav: NavState, pilot: PilotInput) -> Setpoint:
         """The fast loop's demand for the current mode."""
@@ -416,9 +611,12 @@ class Navigator:
         return None
 
     def start_mission(self, index: int, nav: NavState) -> None:
-        """Begin (or restart) the mission at item ``index``."""
+        """Begin (or restart) the mission at item ``index``; from the first item (0 or 1) the
+        DO_JUMP counts start again, as ArduPilot's mission start resets them."""
         self.mission_index = index
         self.mission_done = False
+        if index <= 1:
+            self.jump_counts = {}
         self._start_item(nav)
 
     def _item_target(self, item: MissionItem, nav: NavState) -> tuple[tuple[float, float], float]:
@@ -453,70 +651,204 @@ class Navigator:
         return ne, alt
 
     def _start_item(self, nav: NavState) -> None:
-        """Set the targets of the current item; skip the home item 0, run DO commands, skip
-        (with a warning) an item that cannot be flown."""
+        """Start the NAV command at the current item or the first one after it: item 0 (home,
+        as ArduPilot stores it) is skipped, DO commands met on the way run, DO_JUMP is
+        followed, an item that cannot be flown is skipped with a warning. Then the DO commands
+        that follow the NAV command (up to the next NAV command or DO_JUMP) run at once, as
+        AP_Mission runs them while the NAV command flies."""
+        self._end_circle()
+        self.loiter_until_us = None
+        self.landing = False
+        mission = self.mission
+        visited = 0
         while True:
             item = self.current_item
             if item is None:
                 self.mission_done = True
                 return
             if self.mission_index == 0:
-                self.mission_index += 1  # item 0 is home, as ArduPilot stores it
+                self.mission_index = 1
                 continue
-            if item.command == DO_CHANGE_SPEED:
-                if item.param2 > 0.0:
-                    self.set_speed(item.param2)
-                self.mission_index += 1
+            visited += 1
+            if visited > 2 * len(mission):
+                self.warnings.append("Mission: no navigation command to fly (a DO_JUMP loop)")
+                self.mission_index = len(mission)
+                self.mission_done = True
+                return
+            command = item.command
+            if command == DO_JUMP:
+                self._jump(item)
                 continue
-            if item.command in (NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND, NAV_TAKEOFF):
-                try:
-                    target, alt = self._item_target(item, nav)
-                except ValueError as exc:
-                    self.warnings.append(f"Mission: item #{item.seq} skipped: {exc}")
-                    self.mission_index += 1
-                    continue
-            break
-        self.loiter_until_us = None
-        self.landing = False
-        if item.command == NAV_TAKEOFF:
+            if command in NAV_COMMANDS:
+                problem = self._begin_nav(item, nav)
+                if not problem:
+                    break
+                self.warnings.append(f"Mission: item #{item.seq} skipped: {problem}")
+            else:
+                self._run_do(item, nav)
+            self.mission_index += 1
+        end = self.mission_index + 1
+        while end < len(mission) and mission[end].command not in NAV_COMMANDS and (
+                mission[end].command != DO_JUMP):
+            self._run_do(mission[end], nav)
+            end += 1
+        self.do_end = end
+
+    def _begin_nav(self, item: MissionItem, nav: NavState) -> str:
+        """Set the targets of a NAV command; the reason it cannot be flown, or ""."""
+        command = item.command
+        target, alt = (nav.north, nav.east), nav.altitude
+        if command in LOCATION_COMMANDS:
+            try:
+                target, alt = self._item_target(item, nav)
+            except ValueError as exc:
+                return str(exc)
+        if command == NAV_DELAY and not item.param1 >= 0.0:
+            return "a delay until a time of day is not supported"
+        if self.auto_yaw not in (AutoYaw.ROI, AutoYaw.FIXED) or (
+                self.auto_yaw == AutoYaw.FIXED and self.limits.wp_yaw_behavior != WP_YAW_NONE):
+            self.auto_yaw = auto_yaw_default(self.limits.wp_yaw_behavior,
+                                             rtl=command == NAV_RETURN_TO_LAUNCH)
+        if command == NAV_TAKEOFF:
             self.taking_off = True
             self.target_ne = (nav.north, nav.east)
             self.target_alt = alt
-        elif item.command in (NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND):
-            self.target_ne = target
-            if item.command != NAV_LAND:
-                self.target_alt = alt
-        elif item.command == NAV_RETURN_TO_LAUNCH:
+            if self.auto_yaw != AutoYaw.ROI:
+                self.auto_yaw = AutoYaw.HOLD
+        elif command == NAV_RETURN_TO_LAUNCH:
             self.rtl_stage = "climb"
+        elif command == NAV_DELAY:
+            self.target_ne, self.target_alt = target, alt
+            self.loiter_until_us = nav.t_us + round(item.param1 * 1e6)
+        elif command == NAV_LOITER_TURNS:
+            self._begin_circle(item, target, nav)
+            self.target_alt = alt
+        else:
+            self.target_ne = target
+            if command != NAV_LAND:
+                self.target_alt = alt
+        return ""
+
+    def _begin_circle(self, item: MissionItem, centre: tuple[float, float],
+                      nav: NavState) -> None:
+        """LOITER_TURNS: param1 turns, param3 radius [m] (0: CIRCLE_RADIUS; negative:
+        counter-clockwise), around ``centre``; first fly to the nearest point of the circle,
+        as ArduCopter's circle_movetoedge_start. The rate is CIRCLE_RATE, slower if the speed
+        around the circle would exceed the move speed."""
+        radius = abs(item.param3)
+        if not (math.isfinite(radius) and radius > 0.0):
+            radius = self.limits.circle_radius
+        radius = max(radius, 1.0)
+        rate = min(abs(self.limits.circle_rate), self.speed / radius)
+        if item.param3 < 0.0:
+            rate = -rate
+        turns = item.param1 if math.isfinite(item.param1) and item.param1 > 0.0 else 0.0
+        self.circle = Circle(centre[0], centre[1], radius, rate, turns * 2.0 * math.pi)
+        d_north, d_east = nav.north - centre[0], nav.east - centre[1]
+        distance = math.hypot(d_north, d_east)
+        if distance < 0.1:
+            d_north, d_east, distance = math.cos(nav.yaw), math.sin(nav.yaw), 1.0
+        self.target_ne = (centre[0] + radius * d_north / distance,
+                          centre[1] + radius * d_east / distance)
+
+    def _jump(self, item: MissionItem) -> None:
+        """DO_JUMP: param1 the item to jump to, param2 how many times (-1 forever); the jumps
+        made are counted per DO_JUMP item, and once they are used up the mission goes on."""
+        target, repeat = item.param1, item.param2
+        if not (math.isfinite(target) and target == int(target)
+                and 1 <= target < len(self.mission)):
+            self.warnings.append(f"Mission: DO_JUMP #{item.seq} to a missing item {target:g}")
+            self.mission_index += 1
+            return
+        done = self.jump_counts.get(item.seq, 0)
+        if repeat <= JUMP_REPEAT_FOREVER or done < repeat:
+            self.jump_counts[item.seq] = done + 1
+            self.mission_index = int(target)
+        else:
+            self.mission_index += 1
+
+    def _run_do(self, item: MissionItem, nav: NavState) -> None:
+        """Run one DO or CONDITION command (the others are ignored; set_mission warned)."""
+        command = item.command
+        if command == DO_CHANGE_SPEED:
+            # param1 speed type: 0 airspeed, 1 ground speed (both the horizontal speed of a
+            # copter), 2 climb and 3 descent speed (not changed here); param2 [m/s], -1 = no
+            # change
+            if item.param1 in (0.0, 1.0) and item.param2 > 0.0:
+                self.set_speed(item.param2)
+        elif command == CONDITION_YAW:
+            angle, rate = item.param1, item.param2
+            if not (0.0 <= angle <= 360.0 and math.isfinite(rate)):
+                self.warnings.append(f"Mission: CONDITION_YAW #{item.seq} skipped: angle "
+                                     f"{angle:g} not in 0..360 deg or rate {rate:g}")
+                return
+            direction = -1 if item.param3 < 0.0 else 1 if item.param3 > 0.0 else 0
+            self.set_fixed_yaw(angle, rate, direction, item.param4 > 0.0, nav.yaw)
+        elif command == DO_SET_ROI_NONE or (command == DO_SET_ROI and item.param1 == 0.0):
+            self.set_roi(None)
+        elif command in (DO_SET_ROI_LOCATION, DO_SET_ROI):
+            if item.x == 0 and item.y == 0:
+                self.set_roi(None)  # a zero location switches the ROI off, as ArduPilot
+                return
+            try:
+                roi, _ = self._item_target(item, nav)
+            except ValueError as exc:
+                self.warnings.append(f"Mission: item #{item.seq} skipped: {exc}")
+                return
+            self.set_roi(roi)
 
     def _advance(self, nav: NavState) -> None:
-        self.mission_index += 1
+        """The current NAV command is done: go on after its DO commands."""
+        self.mission_index = max(self.mission_index + 1, self.do_end)
         self._start_item(nav)
+
+    def _arrived(self, nav: NavState) -> bool:
+        """Within WPNAV_RADIUS of the position target and 1 m of the altitude target."""
+        return (self._distance_to_target(nav) < self.limits.wp_radius
+                and abs((self.target_alt or 0.0) - nav.altitude) < 1.0)
 
     def _auto(self, nav: NavState) -> Setpoint:
         item = self.current_item
         if item is None or self.mission_done:
             self.mission_done = True
             return self._hold(nav)
-        lim = self.limits
         cmd = item.command
         if cmd == NAV_TAKEOFF:
             if nav.altitude >= (self.target_alt or 0.0) - 0.3:
                 self.taking_off = False
                 self._advance(nav)
             return self._hold(nav)
-        if cmd in (NAV_WAYPOINT, NAV_LOITER_TIME):
-            arrived = (self._distance_to_target(nav) < lim.wp_radius
-                       and abs((self.target_alt or 0.0) - nav.altitude) < 1.0)
-            if arrived:
+        if cmd in WAYPOINT_COMMANDS:
+            if self._arrived(nav):
                 hold_s = item.param1 if item.param1 > 0.0 else 0.0
                 if self.loiter_until_us is None:
                     self.loiter_until_us = nav.t_us + round(hold_s * 1e6)
                 if nav.t_us >= self.loiter_until_us:
                     self._advance(nav)
             return self._hold(nav)
+        if cmd == NAV_LOITER_UNLIM:
+            return self._hold(nav)  # until the mode or the current item changes
+        if cmd == NAV_DELAY:
+            if nav.t_us >= (self.loiter_until_us or 0):
+                self._advance(nav)
+            return self._hold(nav)
+        if cmd == NAV_LOITER_TURNS:
+            circle = self.circle
+            if circle is None:
+                self._advance(nav)
+            elif not self.circling:
+                if self._arrived(nav):
+                    self.circling = True
+                    self.circle_angle = math.atan2(nav.east - circle.east,
+                                                   nav.north - circle.north)
+                    self.circle_flown = 0.0
+                    if self.auto_yaw != AutoYaw.ROI:
+                        self.auto_yaw = AutoYaw.CIRCLE
+            elif self.circle_flown >= circle.angle_to_fly:
+                self._advance(nav)
+            return self._hold(nav)
         if cmd == NAV_LAND:
-            if self._distance_to_target(nav) > lim.wp_radius and not self.landing:
+            if self._distance_to_target(nav) > self.limits.wp_radius and not self.landing:
                 return self._hold(nav)
             sp = self._land(nav)
             if nav.landed:

@@ -167,8 +167,27 @@ class VehicleApi(Protocol):
 
     def return_to_launch(self) -> CommandOutcome: ...
 
-    def reposition(self, lat_deg: float, lon_deg: float, relative_alt_m: float) -> CommandOutcome:
-        """DO_REPOSITION / SET_POSITION_TARGET_GLOBAL_INT: fly to a point (GUIDED)."""
+    def reposition(self, lat_deg: float, lon_deg: float, relative_alt_m: float,
+                   change_mode: bool = False) -> CommandOutcome:
+        """DO_REPOSITION / SET_POSITION_TARGET_GLOBAL_INT: fly to a point (GUIDED); with
+        ``change_mode`` (MAV_DO_REPOSITION_FLAGS_CHANGE_MODE) switch to GUIDED first."""
+        ...
+
+    def condition_yaw(self, angle_deg: float, rate_dps: float, direction: int,
+                      relative: bool) -> CommandOutcome:
+        """CONDITION_YAW in GUIDED or AUTO: turn to ``angle_deg`` [deg from north, clockwise]
+        or by it (``relative``), ``direction`` -1 counter-clockwise, 1 clockwise, 0 the short
+        way, at ``rate_dps`` [deg/s] (0: ATC_SLEW_YAW)."""
+        ...
+
+    def set_roi(self, lat_deg: float | None, lon_deg: float | None) -> CommandOutcome:
+        """DO_SET_ROI_LOCATION / DO_SET_ROI: face this point (GUIDED, AUTO); None
+        (DO_SET_ROI_NONE) gives the heading back to WP_YAW_BEHAVIOR."""
+        ...
+
+    def start_landing_sequence(self) -> CommandOutcome:
+        """DO_LAND_START as a command: fly the mission from its first DO_LAND_START item
+        (AUTO)."""
         ...
 
     def set_position_target_ned(self, north_m: float, east_m: float, down_m: float,

@@ -113,8 +113,21 @@ class VehicleDouble:
     def return_to_launch(self) -> CommandOutcome:
         return self._record("return_to_launch")
 
-    def reposition(self, lat_deg: float, lon_deg: float, relative_alt_m: float) -> CommandOutcome:
+    def reposition(self, lat_deg: float, lon_deg: float, relative_alt_m: float,
+                   change_mode: bool = False) -> CommandOutcome:
+        if change_mode:
+            return self._record("reposition", lat_deg, lon_deg, relative_alt_m, change_mode)
         return self._record("reposition", lat_deg, lon_deg, relative_alt_m)
+
+    def condition_yaw(self, angle_deg: float, rate_dps: float, direction: int,
+                      relative: bool) -> CommandOutcome:
+        return self._record("condition_yaw", angle_deg, rate_dps, direction, relative)
+
+    def set_roi(self, lat_deg: float | None, lon_deg: float | None) -> CommandOutcome:
+        return self._record("set_roi", lat_deg, lon_deg)
+
+    def start_landing_sequence(self) -> CommandOutcome:
+        return self._record("start_landing_sequence")
 
     def set_position_target_ned(self, north_m: float, east_m: float, down_m: float,
                                 yaw_rad: float | None = None) -> CommandOutcome:

@@ -90,13 +90,18 @@ def test_takeoff_land_rtl(rig: Rig) -> None:
 
 
 def test_reposition_long_and_int(rig: Rig) -> None:
+    # param2 = 1: MAV_DO_REPOSITION_FLAGS_CHANGE_MODE (switch to GUIDED first)
     assert _long(rig, 192, -1, 1, 0, NAN, 52.23, 21.01, 20.0).result == 0
-    assert rig.vehicle.called("reposition")[-1] == pytest.approx((52.23, 21.01, 20.0))
+    assert rig.vehicle.called("reposition")[-1] == pytest.approx((52.23, 21.01, 20.0, True))
     assert _int(rig, 192, 6, -1, 1, 0, NAN, 522300000, 210100000, 15.0).result == 0
-    assert rig.vehicle.called("reposition")[-1] == pytest.approx((52.23, 21.01, 15.0))
+    assert rig.vehicle.called("reposition")[-1] == pytest.approx((52.23, 21.01, 15.0, True))
     # MSL frame: altitude converted with home (110 m MSL)
     assert _int(rig, 192, 5, -1, 1, 0, NAN, 522300000, 210100000, 130.0).result == 0
-    assert rig.vehicle.called("reposition")[-1] == pytest.approx((52.23, 21.01, 20.0))
+    assert rig.vehicle.called("reposition")[-1] == pytest.approx((52.23, 21.01, 20.0, True))
+    # no flag (param2 0 or NaN): the vehicle gets change_mode False
+    assert _long(rig, 192, -1, 0, 0, NAN, 52.23, 21.01, 20.0).result == 0
+    assert _long(rig, 192, -1, NAN, 0, NAN, 52.23, 21.01, 20.0).result == 0
+    assert rig.vehicle.called("reposition")[-2:] == [pytest.approx((52.23, 21.01, 20.0))] * 2
     assert _long(rig, 192, -1, 1, 0, 0, 95.0, 21.0, 10.0).result == Result.DENIED
     assert _long(rig, 192, -1, 1, 0, 0, NAN, 21.0, 10.0).result == Result.DENIED
     assert _int(rig, 192, 10, -1, 1, 0, 0, 1, 1, 1.0).result == Result.DENIED  # terrain frame
@@ -261,3 +266,39 @@ def test_a_mavlink1_frame_is_accepted_and_answered(rig: Rig) -> None:
     ack = rig.run_until(lambda m: m.get_type() == "COMMAND_ACK" and m.command == 400,
                         max_ticks=3)[0]
     assert (ack.result, ack.target_system, ack.target_component) == (0, 255, 190)
+
+
+def test_condition_yaw_as_a_command(rig: Rig) -> None:
+    # p1 heading, p2 rate, p3 direction, p4 relative (as ArduCopter reads them)
+    assert _long(rig, 115, 90.0, 20.0, 1.0, 0.0).result == 0
+    assert _long(rig, 115, 30.0, NAN, NAN, 1.0).result == 0  # NaN rate and direction: defaults
+    assert _long(rig, 115, 45.0, 0.0, -1.0, 1.0).result == 0
+    assert rig.vehicle.called("condition_yaw") == [(90.0, 20.0, 1, False), (30.0, 0.0, 0, True),
+                                                   (45.0, 0.0, -1, True)]
+    for params in ((361.0,), (NAN,), (-5.0,), (90.0, -1.0), (90.0, 0.0, 0.0, 2.0)):
+        assert _long(rig, 115, *params).result == Result.DENIED
+    assert len(rig.vehicle.called("condition_yaw")) == 3
+    rig.vehicle.refuse["condition_yaw"] = CommandOutcome(Result.FAILED,
+                                                         "Yaw: mode must be GUIDED or AUTO")
+    assert _long(rig, 115, 10.0).result == Result.FAILED
+    text = rig.run_until(lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith("Yaw: m"),
+                         max_ticks=3)[0]
+    assert text.text == "Yaw: mode must be GUIDED or AUTO"
+
+
+def test_roi_commands(rig: Rig) -> None:
+    assert _long(rig, 195, 0, 0, 0, 0, 52.23, 21.01, 30.0).result == 0  # DO_SET_ROI_LOCATION
+    assert _int(rig, 201, 6, 3, 0, 0, 0, 522400000, 210200000, 0.0).result == 0  # DO_SET_ROI
+    assert _long(rig, 197).result == 0  # DO_SET_ROI_NONE
+    assert _long(rig, 195, 0, 0, 0, 0, 0.0, 0.0, 0.0).result == 0  # zero location: ROI off
+    assert rig.vehicle.called("set_roi") == [pytest.approx((52.23, 21.01)),
+                                             pytest.approx((52.24, 21.02)), (None, None),
+                                             (None, None)]
+    assert _long(rig, 195, 0, 0, 0, 0, 95.0, 21.0, 0.0).result == Result.DENIED
+    assert _long(rig, 195, 0, 0, 0, 0, NAN, 21.0, 0.0).result == Result.DENIED
+    assert len(rig.vehicle.called("set_roi")) == 4
+
+
+def test_do_land_start_command(rig: Rig) -> None:
+    assert _long(rig, 189).result == 0
+    assert rig.vehicle.called("start_landing_sequence") == [()]

@@ -150,3 +150,52 @@ def test_clear_all_types(rig: Rig) -> None:
     rig.gcs.mav.mission_clear_all_send(1, 1, 255)
     assert _wait(rig, "MISSION_ACK").type == 0
     assert rig.vehicle.missions == {0: [], 1: [], 2: []}
+
+
+def _upload_items(rig: Rig, items: list[tuple]) -> int:
+    """Upload mission items given as (frame, command, p1, p2, p3, p4, x, y, z); the ACK type."""
+    rig.gcs.mav.mission_count_send(1, 1, len(items), 0)
+    for seq, (frame, command, p1, p2, p3, p4, x, y, z) in enumerate(items):
+        request = _wait(rig, "MISSION_REQUEST_INT")
+        assert request.seq == seq
+        rig.gcs.mav.mission_item_int_send(1, 1, seq, frame, command, 0, 1, p1, p2, p3, p4, x, y,
+                                          z, 0)
+    return _wait(rig, "MISSION_ACK").type
+
+
+NAN = math.nan
+HOME = (0, 16, 0, 0, 0, 0, 522300000, 210100000, 0.0)
+
+
+def test_mavsdk_items_with_nan_in_unused_params_are_accepted_and_stored_as_0(rig: Rig) -> None:
+    # As MAVSDK 4 builds them: a waypoint with NaN yaw, the speed item of speed_m_s (z NaN),
+    # a NAV_DELAY, and set_return_to_launch_after_mission's RTL (param1-4 NaN)
+    items = [HOME,
+             (6, 16, 0.5, 1.0, 0.0, NAN, 522310000, 210110000, 10.0),
+             (2, 178, 1.0, 3.0, -1.0, 0.0, 0, 0, NAN),
+             (2, 93, 2.0, -1.0, -1.0, -1.0, 0, 0, 0.0),
+             (2, 20, NAN, NAN, NAN, NAN, 0, 0, 0.0)]
+    assert _upload_items(rig, items) == 0
+    stored = rig.vehicle.called("set_mission")[-1][1]
+    assert [i.command for i in stored] == [16, 16, 178, 93, 20]
+    assert (stored[1].param1, stored[1].param4) == (0.5, 0.0)
+    assert (stored[2].param2, stored[2].z) == (3.0, 0.0)
+    assert all(v == 0.0 for v in (stored[4].param1, stored[4].param2, stored[4].param3,
+                                  stored[4].param4))
+    assert not rig.vehicle.non_finite
+
+
+@pytest.mark.parametrize(("item", "result"), [
+    ((2, 177, 1.0, NAN, 0, 0, 0, 0, 0.0), 2),  # DO_JUMP repeat count: INVALID_PARAM2
+    ((2, 177, NAN, 1.0, 0, 0, 0, 0, 0.0), 1),  # DO_JUMP target: INVALID_PARAM1
+    ((2, 115, NAN, 0, 0, 0, 0, 0, 0.0), 1),  # CONDITION_YAW angle
+    ((2, 178, 1.0, NAN, 0, 0, 0, 0, 0.0), 2),  # DO_CHANGE_SPEED speed
+    ((6, 18, 1.0, 0, NAN, 0, 522300000, 210100000, 5.0), 3),  # LOITER_TURNS radius
+    ((6, 17, 0, 0, 0, 0, 522300000, 210100000, NAN), 7),  # a location without altitude
+    ((2, 20, math.inf, 0, 0, 0, 0, 0, 0.0), 1),  # infinity is never "unset"
+    ((2, 178, 1.0, 2.0, 0, 0, 0, 0, math.inf), 7),
+])
+def test_nan_in_a_param_the_command_reads_is_refused(rig: Rig, item: tuple, result: int) -> None:
+    codes = {1: 6, 2: 7, 3: 8, 4: 9, 7: 12}  # MAV_MISSION_INVALID_PARAM1..4, _PARAM7
+    assert _upload_items(rig, [HOME, item]) == codes[result]
+    assert not rig.vehicle.called("set_mission") and not rig.vehicle.non_finite

@@ -32,10 +32,15 @@ if TYPE_CHECKING:
 CMD_NAV_RETURN_TO_LAUNCH = 20
 CMD_NAV_LAND = 21
 CMD_NAV_TAKEOFF = 22
+CMD_CONDITION_YAW = 115
 CMD_DO_SET_MODE = 176
 CMD_DO_CHANGE_SPEED = 178
 CMD_DO_SET_HOME = 179
+CMD_DO_LAND_START = 189
 CMD_DO_REPOSITION = 192
+CMD_DO_SET_ROI_LOCATION = 195
+CMD_DO_SET_ROI_NONE = 197
+CMD_DO_SET_ROI = 201
 CMD_DO_SET_MISSION_CURRENT = 224
 CMD_PREFLIGHT_REBOOT_SHUTDOWN = 246
 CMD_MISSION_START = 300
@@ -49,6 +54,7 @@ CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 FORCE_ARM_MAGIC = 2989.0
 FORCE_DISARM_MAGIC = 21196.0
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAV_DO_REPOSITION_FLAGS_CHANGE_MODE = 1
 MSG_ID_AUTOPILOT_VERSION = 148
 MSG_ID_SET_MODE = 11
 
@@ -115,6 +121,11 @@ class CommandService:
             CMD_NAV_LAND: lambda r, s: self._server.vehicle.land(),
             CMD_NAV_RETURN_TO_LAUNCH: lambda r, s: self._server.vehicle.return_to_launch(),
             CMD_DO_REPOSITION: self._reposition,
+            CMD_CONDITION_YAW: self._condition_yaw,
+            CMD_DO_SET_ROI_LOCATION: self._set_roi_location,
+            CMD_DO_SET_ROI: self._set_roi_location,
+            CMD_DO_SET_ROI_NONE: lambda r, s: self._server.vehicle.set_roi(None, None),
+            CMD_DO_LAND_START: lambda r, s: self._server.vehicle.start_landing_sequence(),
             CMD_DO_CHANGE_SPEED: self._change_speed,
             CMD_MISSION_START: self._mission_start,
             CMD_DO_SET_HOME: self._set_home,
@@ -248,7 +259,39 @@ class CommandService:
             relative = self._relative_alt(r.frame, alt)
         if relative is None:
             return _denied(f"Reposition: bad altitude {alt!r} (frame {r.frame})")
-        return self._server.vehicle.reposition(lat, lon, relative)
+        flags = r.params[1]
+        change_mode = (math.isfinite(flags) and 0 <= flags < 2**31
+                       and bool(int(flags) & MAV_DO_REPOSITION_FLAGS_CHANGE_MODE))
+        return self._server.vehicle.reposition(lat, lon, relative, change_mode)
+
+    def _condition_yaw(self, r: CommandRequest, source: Source) -> CommandOutcome:
+        """CONDITION_YAW: p1 heading [deg, 0..360], p2 rate [deg/s] (0 or NaN: the default),
+        p3 direction (-1 counter-clockwise, 1 clockwise, 0 the short way), p4 1 relative /
+        0 absolute, as ArduCopter reads them."""
+        angle, rate, direction, relative = r.params[0], r.params[1], r.params[2], r.params[3]
+        if not (math.isfinite(angle) and 0.0 <= angle <= 360.0):
+            return _denied(f"Yaw: angle must be in 0..360 deg, got {angle!r}")
+        if math.isnan(rate):
+            rate = 0.0
+        if not (math.isfinite(rate) and rate >= 0.0):
+            return _denied(f"Yaw: rate must be >= 0 deg/s, got {rate!r}")
+        if math.isnan(direction):
+            direction = 0.0
+        if relative not in (0.0, 1.0):
+            return _denied(f"Yaw: param4 must be 0 (absolute) or 1 (relative), got {relative!r}")
+        turn = -1 if direction < 0.0 else 1 if direction > 0.0 else 0
+        return self._server.vehicle.condition_yaw(angle, rate, turn, relative == 1.0)
+
+    def _set_roi_location(self, r: CommandRequest, source: Source) -> CommandOutcome:
+        """DO_SET_ROI_LOCATION / DO_SET_ROI: p5, p6 the point [deg]; lat = lon = 0 switches
+        the ROI off, as ArduPilot."""
+        lat, lon = r.params[4], r.params[5]
+        if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) <= 90.0
+                and abs(lon) <= 180.0):
+            return _denied(f"ROI: bad latitude/longitude {lat!r}, {lon!r}")
+        if lat == 0.0 and lon == 0.0:
+            return self._server.vehicle.set_roi(None, None)
+        return self._server.vehicle.set_roi(lat, lon)
 
     def _change_speed(self, r: CommandRequest, source: Source) -> CommandOutcome:
         speed = r.params[1]

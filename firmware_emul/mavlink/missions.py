@@ -10,17 +10,21 @@ stores an empty list (mission_type 255 clears all three). MISSION_SET_CURRENT se
 item. MISSION_CURRENT and MISSION_ITEM_REACHED are sent when telemetry.mission_current changes.
 
 Items are checked before they are stored: the frame must be a MAV_FRAME (else
-UNSUPPORTED_FRAME), the command a MAV_CMD (else UNSUPPORTED), param1-4 and z finite (else
-INVALID_PARAM1..4 / INVALID_PARAM7: NaN "unset" markers are refused so no NaN reaches the
-vehicle; only the yaw param4 of NAV_WAYPOINT, NAV_LAND and NAV_TAKEOFF may be NaN, as ArduPilot's
-AP_Mission allows and MAVSDK sends, and is stored as 0.0, as ArduPilot stores it), and for
-global frames |lat| <= 90, |lon| <= 180 (else INVALID_PARAM5_X / 6_Y).
+UNSUPPORTED_FRAME), the command a MAV_CMD (else UNSUPPORTED), no parameter infinite, and a
+parameter the command reads not NaN (else INVALID_PARAM1..4 / INVALID_PARAM7), and for global
+frames |lat| <= 90, |lon| <= 180 (else INVALID_PARAM5_X / 6_Y). NaN is the "unset" marker
+MAVSDK sends for the parameters a command does not use (its RTL item has NaN param1-4, its
+speed item a NaN z); such an item is accepted and the NaN stored as 0.0, as ArduPilot stores
+(and sends back) an unused parameter, so no NaN reaches the vehicle. ArduPilot's own check is
+stricter for param1-4 of commands other than WAYPOINT, LAND and TAKEOFF (it refuses MAVSDK's
+RTL item, ArduPilot issue 31650); z is checked only where a command has a location, as there.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 from firmware_emul.mavlink.dialect import MAVLinkMessage, mavlink2
@@ -36,8 +40,29 @@ MAX_ITEMS = 700
 ITEM_TIMEOUT_US = 1_500_000
 """Re-request a missing upload item after this much simulated time [us]."""
 ITEM_RETRIES = 5
-NAN_YAW_COMMANDS = (16, 21, 22)
-"""NAV_WAYPOINT, NAV_LAND, NAV_TAKEOFF: param4 (yaw) NaN means "unset" and is stored as 0.0."""
+PARAMS_READ: MappingProxyType[int, frozenset[int]] = MappingProxyType({
+    16: frozenset({1}),  # NAV_WAYPOINT: hold time (2, 3 radii and 4 yaw unused by a copter)
+    17: frozenset({3}),  # NAV_LOITER_UNLIM: radius / direction
+    18: frozenset({1, 3}),  # NAV_LOITER_TURNS: turns, radius / direction
+    19: frozenset({1, 3}),  # NAV_LOITER_TIME: time, radius / direction
+    20: frozenset(),  # NAV_RETURN_TO_LAUNCH
+    21: frozenset(),  # NAV_LAND (param1 abort altitude and 4 yaw: planes)
+    22: frozenset(),  # NAV_TAKEOFF (param1 minimum pitch: planes; 4 yaw)
+    82: frozenset({1}),  # NAV_SPLINE_WAYPOINT: hold time
+    93: frozenset({1, 2, 3, 4}),  # NAV_DELAY: seconds, or hour, minute, second
+    115: frozenset({1, 2, 3, 4}),  # CONDITION_YAW: angle, rate, direction, relative
+    177: frozenset({1, 2}),  # DO_JUMP: item, repeat count
+    178: frozenset({1, 2, 3}),  # DO_CHANGE_SPEED: type, speed, throttle
+    189: frozenset(),  # DO_LAND_START
+    195: frozenset(),  # DO_SET_ROI_LOCATION (param1 gimbal id)
+    197: frozenset(),  # DO_SET_ROI_NONE
+    201: frozenset({1}),  # DO_SET_ROI: ROI mode
+})
+"""The param1-4 each command flown here reads; NaN is accepted in the others. Every other
+command may have NaN only in param4 of NAV_WAYPOINT, NAV_LAND and NAV_TAKEOFF (ArduPilot's
+rule), which the table already allows."""
+LOCATION_COMMANDS = frozenset({16, 17, 18, 19, 21, 22, 30, 31, 82, 92, 179, 189, 191, 195, 201})
+"""Commands with a location (ArduPilot's AP_Mission::stored_in_location): z must not be NaN."""
 
 ACCEPTED = mavlink2.MAV_MISSION_ACCEPTED
 ERROR = mavlink2.MAV_MISSION_ERROR
@@ -77,11 +102,13 @@ def check_item(item: MissionItem) -> int:
         return UNSUPPORTED_FRAME
     if item.command not in KNOWN_COMMANDS:
         return UNSUPPORTED
-    for code, value in zip(INVALID_PARAMS, (item.param1, item.param2, item.param3, item.param4),
-                           strict=True):
-        if not math.isfinite(value):
+    read = PARAMS_READ.get(item.command, frozenset({1, 2, 3, 4}))
+    for number, code, value in zip((1, 2, 3, 4), INVALID_PARAMS,
+                                   (item.param1, item.param2, item.param3, item.param4),
+                                   strict=True):
+        if math.isinf(value) or (math.isnan(value) and number in read):
             return code
-    if not math.isfinite(item.z):
+    if math.isinf(item.z) or (math.isnan(item.z) and item.command in LOCATION_COMMANDS):
         return INVALID_Z
     if item.frame in GLOBAL_FRAMES:
         if abs(item.x) > 900_000_000:
@@ -89,6 +116,15 @@ def check_item(item: MissionItem) -> int:
         if abs(item.y) > 1_800_000_000:
             return INVALID_Y
     return ACCEPTED
+
+
+def without_nan(item: MissionItem) -> MissionItem:
+    """The item as it is stored: an unused parameter sent as NaN becomes 0.0."""
+    values = (item.param1, item.param2, item.param3, item.param4, item.z)
+    if not any(math.isnan(v) for v in values):
+        return item
+    p1, p2, p3, p4, z = (0.0 if math.isnan(v) else v for v in values)
+    return replace(item, param1=p1, param2=p2, param3=p3, param4=p4, z=z)
 
 
 class MissionService:
@@ -175,18 +211,15 @@ class MissionService:
             self._server.stats["mission_item_out_of_sequence"] += 1
             self._request(upload)
             return
-        param4 = m.param4
-        if math.isnan(param4) and m.command in NAN_YAW_COMMANDS:
-            param4 = 0.0
         item = MissionItem(m.seq, m.frame, m.command, m.current, m.autocontinue, m.param1,
-                           m.param2, m.param3, param4, x, y, m.z, m.mission_type)
+                           m.param2, m.param3, m.param4, x, y, m.z, m.mission_type)
         result = check_item(item)
         if result != ACCEPTED:
             self._server.stats["mission_item_refused"] += 1
             del self._uploads[m.mission_type]
             self._ack(source, result, m.mission_type)
             return
-        upload.items.append(item)
+        upload.items.append(without_nan(item))
         upload.retries = 0
         if len(upload.items) < upload.count:
             self._request(upload)

@@ -149,6 +149,8 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _f("ATC_RATE_R_MAX", 360, 0, 1080, "deg/s", "Roll rate target limit, 0 = none"),
     _f("ATC_RATE_P_MAX", 360, 0, 1080, "deg/s", "Pitch rate target limit, 0 = none"),
     _f("ATC_RATE_Y_MAX", 120, 0, 1080, "deg/s", "Yaw rate target limit, 0 = none"),
+    _f("ATC_SLEW_YAW", 6000, 500, 18000, "cdeg/s",
+       "Fastest turn of the automatic heading (WP_YAW_BEHAVIOR, ROI, CONDITION_YAW)"),
     *_paper_pid("RLL", "roll", 80.0, 2.0, 16.0, 20.0, 25.0),
     *_paper_pid("PIT", "pitch", 80.0, 2.0, 16.0, 20.0, 25.0),
     *_paper_pid("YAW", "yaw", 16.0, 0.2, 8.0, 10.0, 10.0),
@@ -174,6 +176,12 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _f("WPNAV_SPEED_UP", 250, 10, 1000, "cm/s", "Climb rate between waypoints"),
     _f("WPNAV_SPEED_DN", 150, 10, 500, "cm/s", "Descent rate between waypoints"),
     _f("WPNAV_RADIUS", 200, 5, 1000, "cm", "Distance at which a waypoint counts as reached"),
+    _i("WP_YAW_BEHAVIOR", 2, 0, 3, "",
+       "Heading in AUTO and GUIDED: 0 never change, 1 face the next waypoint, 2 face the next "
+       "waypoint except in RTL, 3 face along the ground track"),
+    _f("CIRCLE_RADIUS", 1000, 0, 200000, "cm", "LOITER_TURNS radius when the item gives none"),
+    _f("CIRCLE_RATE", 20, -90, 90, "deg/s",
+       "LOITER_TURNS angular rate (its size; the item's radius sign gives the direction)"),
     _i("AUTO_OPTIONS", 0, 0, 255, "",
        "AUTO options bitmask: 1 allow arming in AUTO, 2 allow takeoff without raising the "
        "throttle (always so here: AUTO needs no pilot), 4 ignore pilot yaw (always so here)"),

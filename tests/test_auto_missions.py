@@ -1,0 +1,398 @@
+"""Missions and heading as ArduCopter flies them (issue 14), flown in-process on the
+rigid-body dynamics: the heading toward the next waypoint (WP_YAW_BEHAVIOR), DO_JUMP repeat
+counts, LOITER_TIME and NAV_DELAY durations, CONDITION_YAW (mission item and command),
+DO_SET_ROI, DO_CHANGE_SPEED, LOITER_TURNS, RTL at the end, DO_REPOSITION's change-mode flag,
+the flight-mode switch and AUTO_OPTIONS arming.
+
+Positions in the missions are MAV_FRAME_LOCAL_NED items (x, y in metres * 1e4 from the EKF
+origin, z down); headings are measured on the world's truth (NED yaw = -psi of the paper's
+NWU frame), positions on truth too (NWU x north, -y east).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import pytest
+
+from firmware_emul.flight import (
+    CONDITION_YAW,
+    DO_CHANGE_SPEED,
+    DO_JUMP,
+    DO_LAND_START,
+    DO_SET_ROI_LOCATION,
+    DO_SET_ROI_NONE,
+    NAV_DELAY,
+    NAV_LAND,
+    NAV_LOITER_TIME,
+    NAV_LOITER_TURNS,
+    NAV_LOITER_UNLIM,
+    NAV_RETURN_TO_LAUNCH,
+    NAV_WAYPOINT,
+)
+from firmware_emul.sim import InProcessSim
+from firmware_emul.vehicle.modes import Mode
+from firmware_emul.vehicle.param_defs import default_store
+from firmware_emul.vehicle.params import ParamStore
+from firmware_emul.vehicle_api import MissionItem, Result
+from sitl.frames import wrap_pi
+from sitl.world import WorldConfig
+
+MAV_FRAME_LOCAL_NED = 1
+DT = 0.1  # sampling step of the checks [s of simulated time]
+
+
+def vehicle(params: dict[str, float] | None = None) -> InProcessSim:
+    """A vehicle on the ground, rigid-body dynamics, the given parameters set."""
+    store: ParamStore = default_store()
+    for name, value in (params or {}).items():
+        store.set(name, value)
+    return InProcessSim(WorldConfig(dynamics="rigid-body"), params=store)
+
+
+def airborne(params: dict[str, float] | None = None, altitude: float = 5.0) -> InProcessSim:
+    """A vehicle hovering in GUIDED at ``altitude`` metres."""
+    sim = vehicle(params)
+    fw = sim.firmware
+    assert sim.run_until(lambda s: fw.set_mode(Mode.GUIDED).ok, 20.0)
+    assert sim.run_until(lambda s: fw.arm().ok, 20.0)
+    assert fw.takeoff(altitude).ok
+    assert sim.run_until(lambda s: s.world.outputs()[2] > altitude - 0.3, 20.0)
+    sim.run_for(2.0)
+    fw.statustexts()
+    return sim
+
+
+def item(seq: int, command: int, north: float = 0.0, east: float = 0.0, alt: float = 5.0,
+         p1: float = 0.0, p2: float = 0.0, p3: float = 0.0, p4: float = 0.0) -> MissionItem:
+    """A mission item in MAV_FRAME_LOCAL_NED: north, east [m from the origin], alt [m up]."""
+    return MissionItem(seq, MAV_FRAME_LOCAL_NED, command, 0, 1, p1, p2, p3, p4,
+                       round(north * 1e4), round(east * 1e4), -alt)
+
+
+def here(sim: InProcessSim) -> tuple[float, float]:
+    nav = sim.firmware.nav_state()
+    return nav.north, nav.east
+
+
+def heading_deg(sim: InProcessSim) -> float:
+    """True heading [deg, 0..360, clockwise from north]."""
+    return math.degrees(-sim.world.outputs()[8]) % 360.0
+
+
+def angle_between_deg(a: float, b: float) -> float:
+    return abs(math.degrees(wrap_pi(math.radians(a - b))))
+
+
+def fly(sim: InProcessSim, seconds: float, each: Callable[[InProcessSim], None]) -> None:
+    """Fly ``seconds`` of simulated time, calling ``each`` every DT."""
+    for _ in range(round(seconds / DT)):
+        sim.run_for(DT)
+        each(sim)
+
+
+def start(sim: InProcessSim, items: list[MissionItem]) -> None:
+    fw = sim.firmware
+    assert fw.set_mission(0, items).ok
+    assert fw.mission_start(0).ok
+
+
+@pytest.mark.slow
+def test_the_heading_turns_toward_the_next_waypoint_by_default() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    assert sim.firmware.params.get("WP_YAW_BEHAVIOR") == 2  # ArduCopter's default
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, n0, e0 + 30.0),
+                item(2, NAV_WAYPOINT, n0 - 20.0, e0 + 30.0)])
+    legs: dict[int, list[float]] = {1: [], 2: []}
+
+    def sample(s: InProcessSim) -> None:
+        index = s.firmware.nav.mission_index
+        north, east = s.world.outputs()[0], -s.world.outputs()[1]
+        target = (n0, e0 + 30.0) if index == 1 else (n0 - 20.0, e0 + 30.0)
+        if index in legs and math.hypot(target[0] - north, target[1] - east) > 8.0:
+            legs[index].append(heading_deg(s))
+
+    fly(sim, 30.0, sample)
+    # after the turn (60 deg/s, ATC_SLEW_YAW): east on the first leg, south on the second
+    assert legs[1] and legs[2]
+    assert max(angle_between_deg(h, 90.0) for h in legs[1][20:]) < 5.0
+    assert max(angle_between_deg(h, 180.0) for h in legs[2][20:]) < 5.0
+
+
+@pytest.mark.slow
+def test_wp_yaw_behavior_0_keeps_the_heading() -> None:
+    sim = airborne({"WP_YAW_BEHAVIOR": 0})
+    n0, e0 = here(sim)
+    h0 = heading_deg(sim)
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, n0, e0 + 20.0)])
+    worst = [0.0]
+    fly(sim, 12.0, lambda s: worst.__setitem__(0, max(worst[0],
+                                                       angle_between_deg(heading_deg(s), h0))))
+    assert worst[0] < 3.0
+    assert sim.world.outputs()[1] == pytest.approx(-(e0 + 20.0), abs=2.5)  # got there
+
+
+@pytest.mark.slow
+def test_do_jump_repeats_its_count_then_goes_on() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    # 1 -> 2 -> jump to 1 twice -> 4: items 1 and 2 fly three times each
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, n0 + 5.0, e0),
+                item(2, NAV_WAYPOINT, n0 + 5.0, e0 + 5.0), item(3, DO_JUMP, p1=1, p2=2),
+                item(4, NAV_WAYPOINT, n0, e0)])
+    visited = [sim.firmware.nav.mission_index]
+
+    def sample(s: InProcessSim) -> None:
+        if s.firmware.nav.mission_index != visited[-1]:
+            visited.append(s.firmware.nav.mission_index)
+
+    fly(sim, 60.0, sample)
+    assert visited == [1, 2, 1, 2, 1, 2, 4, 5]  # 5: past the end, the mission is done
+    assert sim.firmware.nav.mission_done
+
+
+@pytest.mark.slow
+def test_do_jump_minus_one_repeats_forever() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, n0 + 5.0, e0),
+                item(2, NAV_WAYPOINT, n0, e0), item(3, DO_JUMP, p1=1, p2=-1),
+                item(4, NAV_LAND)])
+    visits = [0]
+    last = [1]
+
+    def sample(s: InProcessSim) -> None:
+        index = s.firmware.nav.mission_index
+        if index != last[0]:
+            visits[0] += index == 1
+            last[0] = index
+
+    fly(sim, 60.0, sample)
+    assert visits[0] >= 5
+    assert sim.firmware.nav.mission_index in (1, 2)  # never reaches the LAND
+
+
+@pytest.mark.slow
+def test_loiter_time_holds_for_its_seconds_after_arriving() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_LOITER_TIME, n0 + 8.0, e0, p1=4.0),
+                item(2, NAV_LOITER_UNLIM, n0, e0)])
+    fw = sim.firmware
+    assert sim.run_until(lambda s: fw.nav.loiter_until_us is not None, 20.0)
+    arrived_us = sim.t_us
+    assert sim.run_until(lambda s: fw.nav.mission_index == 2, 10.0)
+    assert (sim.t_us - arrived_us) / 1e6 == pytest.approx(4.0, abs=0.01)
+    o = sim.world.outputs()
+    assert math.hypot(o[0] - (n0 + 8.0), -o[1] - e0) < 2.5  # it waited at the point
+
+
+@pytest.mark.slow
+def test_nav_delay_holds_in_place_for_its_seconds() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_DELAY, p1=3.0),
+                item(2, NAV_WAYPOINT, n0 + 10.0, e0)])
+    fw = sim.firmware
+    t0 = sim.t_us
+    assert sim.run_until(lambda s: fw.nav.mission_index == 2, 10.0)
+    assert (sim.t_us - t0) / 1e6 == pytest.approx(3.0, abs=0.01)
+    assert math.hypot(*(a - b for a, b in zip(here(sim), (n0, e0), strict=True))) < 1.0
+
+
+@pytest.mark.slow
+def test_condition_yaw_in_a_mission_turns_to_the_heading() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_LOITER_UNLIM, n0, e0),
+                item(2, CONDITION_YAW, p1=135.0, p2=45.0, p3=1.0, p4=0.0)])
+    sim.run_for(1.0)
+    h1 = heading_deg(sim)
+    sim.run_for(1.0)
+    turned = (heading_deg(sim) - h1) % 360.0  # clockwise (p3 = 1), at 45 deg/s
+    assert turned == pytest.approx(45.0, abs=5.0)
+    sim.run_for(4.0)
+    assert angle_between_deg(heading_deg(sim), 135.0) < 3.0
+    assert sim.firmware.nav.fixed_yaw_reached(sim.firmware.ahrs.estimate().yaw)
+
+
+@pytest.mark.slow
+def test_condition_yaw_command_absolute_and_relative_and_refusals() -> None:
+    sim = airborne()
+    fw = sim.firmware
+    h0 = heading_deg(sim)
+    assert angle_between_deg(h0, 90.0) > 60.0
+    assert fw.condition_yaw(90.0, 30.0, 0, False).ok
+    sim.run_for(1.0)
+    assert angle_between_deg(heading_deg(sim), h0) == pytest.approx(30.0, abs=8.0)  # 30 deg/s
+    sim.run_for(4.0)
+    assert angle_between_deg(heading_deg(sim), 90.0) < 3.0
+    assert fw.condition_yaw(45.0, 0.0, -1, True).ok  # 45 deg counter-clockwise
+    sim.run_for(3.0)
+    assert angle_between_deg(heading_deg(sim), 45.0) < 3.0
+    assert fw.condition_yaw(400.0, 0.0, 0, False).result == Result.DENIED
+    assert fw.condition_yaw(math.nan, 0.0, 0, False).result == Result.DENIED
+    assert fw.set_mode(Mode.LOITER).ok
+    outcome = fw.condition_yaw(10.0, 0.0, 0, False)
+    assert outcome.result == Result.FAILED and "GUIDED or AUTO" in outcome.reason
+
+
+@pytest.mark.slow
+def test_roi_turns_the_nose_to_the_point_and_roi_none_gives_it_back() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    # The DO commands after a NAV command run when it starts (as AP_Mission): the ROI
+    # during the leg to item 1, no ROI (the heading faces the waypoint) on the leg to item 3.
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, n0 + 25.0, e0),
+                item(2, DO_SET_ROI_LOCATION, n0, e0 + 30.0),
+                item(3, NAV_WAYPOINT, n0 + 25.0, e0 + 30.0), item(4, DO_SET_ROI_NONE)])
+
+    def bearing_to_roi(s: InProcessSim) -> float:
+        north, east = s.world.outputs()[0], -s.world.outputs()[1]
+        return math.degrees(math.atan2(e0 + 30.0 - east, n0 - north)) % 360.0
+
+    to_roi: list[float] = []
+    to_waypoint: list[float] = []
+
+    def sample(s: InProcessSim) -> None:
+        index = s.firmware.nav.mission_index
+        if index == 1:
+            to_roi.append(angle_between_deg(heading_deg(s), bearing_to_roi(s)))
+        elif index == 3 and -s.world.outputs()[1] < e0 + 22.0:
+            to_waypoint.append(angle_between_deg(heading_deg(s), 90.0))
+
+    fly(sim, 30.0, sample)
+    assert len(to_roi) > 40 and max(to_roi[20:]) < 8.0  # faces the ROI while flying north
+    assert len(to_waypoint) > 40 and max(to_waypoint[30:]) < 5.0  # faces the waypoint east
+
+
+@pytest.mark.slow
+def test_do_change_speed_in_a_mission_and_as_a_command() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, n0 + 100.0, e0),
+                item(2, DO_CHANGE_SPEED, p1=1.0, p2=2.0, p3=-1.0)])
+    fw = sim.firmware
+    sim.run_for(12.0)
+    speeds: list[float] = []
+    fly(sim, 5.0, lambda s: speeds.append(s.firmware.telemetry().groundspeed))
+    assert sum(speeds) / len(speeds) == pytest.approx(2.0, abs=0.25)
+    assert fw.change_speed(4.0).ok  # MAV_CMD_DO_CHANGE_SPEED in flight
+    sim.run_for(4.0)
+    speeds.clear()
+    fly(sim, 3.0, lambda s: speeds.append(s.firmware.telemetry().groundspeed))
+    assert sum(speeds) / len(speeds) == pytest.approx(4.0, abs=0.4)
+
+
+@pytest.mark.slow
+def test_loiter_turns_circles_its_turns_around_the_point() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    centre = (n0 + 12.0, e0)
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_LOITER_TURNS, *centre, p1=1.0, p3=6.0),
+                item(2, NAV_LOITER_UNLIM, n0, e0)])
+    fw = sim.firmware
+    assert sim.run_until(lambda s: fw.nav.circling, 20.0)
+    t0 = sim.t_us
+    radii: list[float] = []
+
+    def sample(s: InProcessSim) -> None:
+        if s.firmware.nav.mission_index == 1:
+            o = s.world.outputs()
+            radii.append(math.hypot(o[0] - centre[0], -o[1] - centre[1]))
+
+    fly(sim, 30.0, sample)
+    assert fw.nav.mission_index == 2
+    # one turn of 6 m at CIRCLE_RATE 20 deg/s: 18 s
+    assert len(radii) * DT == pytest.approx(18.0, abs=1.0)
+    assert (sim.t_us - t0) > 18e6
+    assert 4.5 < min(radii[20:]) and max(radii[20:]) < 7.5
+
+
+@pytest.mark.slow
+def test_return_to_launch_at_the_end_lands_at_home() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, n0 + 10.0, e0 + 5.0),
+                item(2, NAV_RETURN_TO_LAUNCH)])
+    fw = sim.firmware
+    assert sim.run_until(lambda s: not fw.arming.armed, 120.0)
+    o = sim.world.outputs()
+    assert math.hypot(o[0] - n0, -o[1] - e0) < 1.5 and o[2] < 0.3
+
+
+@pytest.mark.slow
+def test_do_land_start_command_flies_the_landing_sequence() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    assert sim.firmware.set_mission(0, [
+        item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, n0 + 30.0, e0),
+        item(2, DO_LAND_START), item(3, NAV_WAYPOINT, n0, e0 + 6.0),
+        item(4, NAV_LAND, n0, e0 + 6.0)]).ok
+    fw = sim.firmware
+    assert fw.set_mode(Mode.LOITER).ok
+    assert fw.start_landing_sequence().ok
+    assert fw.modes.mode == Mode.AUTO and fw.nav.mission_index == 3
+    assert sim.run_until(lambda s: not fw.arming.armed, 60.0)
+    o = sim.world.outputs()
+    assert math.hypot(o[0] - n0, -o[1] - (e0 + 6.0)) < 1.5
+    fw.set_mission(0, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, n0, e0)])
+    assert fw.start_landing_sequence().result == Result.FAILED
+
+
+@pytest.mark.slow
+def test_reposition_with_the_change_mode_flag_switches_loiter_to_guided() -> None:
+    sim = airborne()
+    fw = sim.firmware
+    assert fw.set_mode(Mode.LOITER).ok
+    t = fw.telemetry()
+    lat, lon = t.lat_deg + 15.0 / 111_250.0, t.lon_deg
+    refused = fw.reposition(lat, lon, 6.0)
+    assert refused.result == Result.DENIED and fw.modes.mode == Mode.LOITER
+    assert fw.reposition(lat, lon, 6.0, change_mode=True).ok
+    assert fw.modes.mode == Mode.GUIDED
+    north0 = sim.world.outputs()[0]
+    sim.run_for(15.0)
+    assert sim.world.outputs()[0] - north0 == pytest.approx(15.0, abs=1.5)
+    assert sim.world.outputs()[2] == pytest.approx(6.0, abs=0.5)
+
+
+@pytest.mark.slow
+def test_the_mode_switch_selects_fltmode_after_its_debounce() -> None:
+    sim = airborne({"FLTMODE5": int(Mode.ALT_HOLD), "FLTMODE6": int(Mode.LAND)})
+    fw = sim.firmware
+    assert fw.modes.mode == Mode.GUIDED
+    fw.rc_override((0, 0, 0, 0, 1700, 0, 0, 0))  # 1621..1749 us: position 5 (FLTMODE5)
+    sim.run_for(0.15)
+    assert fw.modes.mode == Mode.GUIDED  # not yet: 200 ms debounce
+    sim.run_for(0.3)
+    assert fw.modes.mode == Mode.ALT_HOLD and fw.modes.reason == "RC_COMMAND"
+    assert fw.set_mode(Mode.GUIDED).ok  # a GCS may change it; the switch has not moved
+    sim.run_for(1.0)
+    assert fw.modes.mode == Mode.GUIDED
+    fw.rc_override((0, 0, 0, 0, 1900, 0, 0, 0))  # position 6
+    sim.run_for(0.5)
+    assert fw.modes.mode == Mode.LAND
+
+
+def test_auto_options_bit_0_allows_arming_in_auto() -> None:
+    for options, armable in ((0, False), (1, True)):
+        sim = vehicle({"AUTO_OPTIONS": options})
+        fw = sim.firmware
+        sim.run_for(6.0)
+        assert fw.set_mission(0, [item(0, NAV_WAYPOINT), item(1, 22, alt=3.0)]).ok
+        assert fw.set_mode(Mode.AUTO).ok
+        outcome = fw.arm()
+        assert outcome.ok == armable, outcome.reason
+        if not armable:
+            assert outcome.reason == "Arm: Mode not armable"
+
+
+def test_a_do_jump_to_a_missing_item_is_refused() -> None:
+    sim = vehicle()
+    outcome = sim.firmware.set_mission(0, [item(0, NAV_WAYPOINT), item(1, DO_JUMP, p1=5, p2=1)])
+    assert outcome.result == Result.DENIED and "DO_JUMP at #1" in outcome.reason
+    outcome = sim.firmware.set_mission(0, [item(0, NAV_WAYPOINT), item(1, DO_JUMP, p1=0)])
+    assert outcome.result == Result.DENIED
