@@ -189,3 +189,62 @@ async def hold_after_takeoff(vehicle: RunningVehicle) -> None:
 
 def test_mavsdk_hold_brake(start_vehicle: VehicleStarter) -> None:
     asyncio.run(hold_after_takeoff(start_vehicle()))
+
+
+async def mission_with_speed_and_rtl(vehicle: RunningVehicle) -> None:
+    """A MAVSDK mission whose items have NaN "unset" parameters: a waypoint with speed_m_s
+    (MAVSDK adds DO_CHANGE_SPEED with a NaN z) and set_return_to_launch_after_mission (an RTL
+    item with NaN param1-4), flown in AUTO to the landing at home."""
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as sdk:
+        await sdk.add_any_connection(f"udpin://127.0.0.1:{vehicle.api_port}")
+        drone = await sdk.first_autopilot(timeout_s=WAIT_S)
+        assert drone is not None, "MAVSDK found no autopilot"
+        action, telemetry, mission = ActionAsync(drone), TelemetryAsync(drone), MissionAsync(drone)
+        await first_that(telemetry.subscribe_health(), lambda h: h.is_armable, "armable")
+        home = await first_that(telemetry.subscribe_home(),
+                                lambda h: math.isfinite(h.latitude_deg), "home position")
+        await action.set_takeoff_altitude(TAKEOFF_ALT_M)
+        await action.arm()
+        await action.takeoff()
+        await first_that(telemetry.subscribe_position(),
+                         lambda p: p.relative_altitude_m > TAKEOFF_ALT_M - 0.5, "takeoff")
+        here = await telemetry.position()
+        north_deg = 25.0 / METRES_PER_DEG_LAT
+        # item 0 is home on ArduPilot (not flown): a placeholder, as in test_mavsdk_flight
+        plan = MissionPlan([
+            MissionItem(here.latitude_deg, here.longitude_deg, TAKEOFF_ALT_M,
+                        is_fly_through=True),
+            MissionItem(here.latitude_deg + north_deg, here.longitude_deg, TAKEOFF_ALT_M,
+                        speed_m_s=2.0, acceptance_radius_m=1.0, is_fly_through=True),
+        ])
+        await mission.set_return_to_launch_after_mission(True)
+        await mission.upload_mission(plan)  # raises MissionError on a refused item
+        await mission.start_mission()
+        await first_that(telemetry.subscribe_flight_mode(),
+                         lambda m: m == FlightMode.MISSION, "MISSION (AUTO) flight mode")
+        # on the leg north, at the mission's 2 m/s (WPNAV_SPEED is 5 m/s)
+        await first_that(telemetry.subscribe_position(),
+                         lambda p: p.latitude_deg > here.latitude_deg + 0.3 * north_deg,
+                         "mission: 7 m north")
+        speeds = [math.hypot(v.north_m_s, v.east_m_s) for v in
+                  await samples_for(telemetry.subscribe_velocity_ned(), 1.0)]
+        assert speeds and max(speeds) < 2.5, f"not at the mission's 2 m/s: {speeds}"
+        await first_that(telemetry.subscribe_position(),
+                         lambda p: p.latitude_deg > here.latitude_deg + 0.9 * north_deg,
+                         "mission: the waypoint 25 m north")
+        # then the RTL item: back home and landed (the vehicle disarms itself)
+        await first_that(telemetry.subscribe_armed(), lambda armed: not armed,
+                         "RTL: landed and disarmed", timeout=120.0)
+        final = await telemetry.position()
+        from_home_m = math.hypot(
+            (final.latitude_deg - home.latitude_deg) * METRES_PER_DEG_LAT,
+            (final.longitude_deg - home.longitude_deg) * METRES_PER_DEG_LAT
+            * math.cos(math.radians(home.latitude_deg)))
+        assert from_home_m < 2.0, f"landed {from_home_m:.2f} m from home"
+
+
+def test_mavsdk_mission_with_speed_and_return_to_launch(start_vehicle: VehicleStarter,
+                                                        tmp_path) -> None:
+    vehicle = start_vehicle(extra=("--dynamics", "rigid-body", "--log", str(tmp_path)))
+    asyncio.run(mission_with_speed_and_rtl(vehicle))
