@@ -67,6 +67,9 @@ YAW_LOOK_DIST_MIN_M = 2.0
 YAW_LOOK_AHEAD_MIN_SPEED = 1.0
 #: A CONDITION_YAW has reached its heading within this [rad] (ArduCopter: 2 deg).
 FIXED_YAW_REACHED_RAD = math.radians(2.0)
+#: A SPLINE_WAYPOINT's target point moves on only while the vehicle is within this many
+#: seconds at the move speed of it (at least 2 m).
+SPLINE_LEASH_S = 1.0
 #: A DO_JUMP repeat count of -1 repeats forever (ArduPilot AP_MISSION_JUMP_REPEAT_FOREVER).
 JUMP_REPEAT_FOREVER = -1
 
@@ -187,6 +190,38 @@ class NavLimits:
     circle_rate: float = math.radians(20.0)
 
 
+# A named tuple: built once per SPLINE_WAYPOINT item.
+class Spline(NamedTuple):
+    """A SPLINE_WAYPOINT leg: the cubic Hermite curve p(s), s in [0, 1], from ``start`` to
+    ``end`` (north, east) [m] with the tangents dp/ds ``start_tangent`` and ``end_tangent``
+    [m]."""
+
+    start: tuple[float, float]
+    start_tangent: tuple[float, float]
+    end: tuple[float, float]
+    end_tangent: tuple[float, float]
+
+    def point(self, s: float) -> tuple[float, float]:
+        """p(s) [m]."""
+        s2, s3 = s * s, s * s * s
+        h00, h10 = 2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s
+        h01, h11 = -2.0 * s3 + 3.0 * s2, s3 - s2
+        return (h00 * self.start[0] + h10 * self.start_tangent[0] + h01 * self.end[0]
+                + h11 * self.end_tangent[0],
+                h00 * self.start[1] + h10 * self.start_tangent[1] + h01 * self.end[1]
+                + h11 * self.end_tangent[1])
+
+    def tangent(self, s: float) -> tuple[float, float]:
+        """dp/ds [m]."""
+        s2 = s * s
+        d00, d10 = 6.0 * s2 - 6.0 * s, 3.0 * s2 - 4.0 * s + 1.0
+        d01, d11 = -6.0 * s2 + 6.0 * s, 3.0 * s2 - 2.0 * s
+        return (d00 * self.start[0] + d10 * self.start_tangent[0] + d01 * self.end[0]
+                + d11 * self.end_tangent[0],
+                d00 * self.start[1] + d10 * self.start_tangent[1] + d01 * self.end[1]
+                + d11 * self.end_tangent[1])
+
+
 # A named tuple: built once per LOITER_TURNS item.
 class Circle(NamedTuple):
     """A LOITER_TURNS circle: centre (north, east) [m from the origin], radius [m], angular
@@ -240,6 +275,9 @@ class Navigator:
         self.circle_flown = 0.0  # angle flown around the circle [rad]
         self.circling = False  # on the circle (False: still flying to its edge)
         self.velocity_ff = (0.0, 0.0)  # the position target's own velocity [m/s, NE]
+        self.spline: Spline | None = None  # the SPLINE_WAYPOINT leg being flown
+        self.spline_s = 0.0  # where its target point is on it
+        self.spline_end_tangent: tuple[float, float] | None = None  # of the last spline leg
 
     # -- targets given by commands -----------------------------------------------------------
 
@@ -396,6 +434,9 @@ class Navigator:
         elif self.circling and mode == Mode.AUTO:
             self._step_circle(dt)
             lean = self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt, self.velocity_ff)
+        elif self.spline is not None and mode == Mode.AUTO:
+            self._step_spline(pos, dt)
+            lean = self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt, self.velocity_ff)
         else:
             lean = self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt)
         self.lean = (lean.roll, lean.pitch)
@@ -423,6 +464,11 @@ class Navigator:
                 point, closest = self.roi_ne, 0.5
             elif mode == AutoYaw.CIRCLE and self.circle is not None:
                 point, closest = (self.circle.north, self.circle.east), 0.5
+            elif self.spline is not None:
+                ff_north, ff_east = self.velocity_ff
+                if math.hypot(ff_north, ff_east) < 0.5:
+                    return
+                point, closest = (nav.north + ff_north, nav.east + ff_east), 0.0
             else:
                 point, closest = self.target_ne, YAW_LOOK_DIST_MIN_M
             if point is None:
@@ -447,9 +493,33 @@ class Navigator:
         speed = c.rate * c.radius
         self.velocity_ff = (-speed * sin_a, speed * cos_a)
 
+    def _step_spline(self, position: tuple[float, float], dt: float) -> None:
+        """Move the SPLINE_WAYPOINT target point along its curve at the move speed, by one
+        position-loop tick, while the vehicle keeps within SPLINE_LEASH_S of it; at the end
+        the leg becomes an ordinary arrival at its point."""
+        spline = self.spline
+        if spline is None:
+            return
+        target = self.target_ne or position
+        leash = max(YAW_LOOK_DIST_MIN_M, self.speed * SPLINE_LEASH_S)
+        if math.hypot(target[0] - position[0], target[1] - position[1]) > leash:
+            self.velocity_ff = (0.0, 0.0)  # wait for the vehicle
+            return
+        d_north, d_east = spline.tangent(self.spline_s)
+        length = max(0.1, math.hypot(d_north, d_east))
+        self.spline_s = min(1.0, self.spline_s + self.speed * dt / length)
+        if self.spline_s >= 1.0:
+            self.target_ne = spline.end
+            self.velocity_ff = (0.0, 0.0)
+            self.spline = None
+            return
+        self.target_ne = spline.point(self.spline_s)
+        self.velocity_ff = (d_north / length * self.speed, d_east / length * self.speed)
+
     def _end_circle(self) -> None:
         self.circle = None
         self.circling = False
+        self.spline = None
         self.velocity_ff = (0.0, 0.0)
 
     def setpoint(self, mode: Mode, nav: NavState, pilot: PilotInput) -> Setpoint:
@@ -723,11 +793,49 @@ class Navigator:
         elif command == NAV_LOITER_TURNS:
             self._begin_circle(item, target, nav)
             self.target_alt = alt
+        elif command == NAV_SPLINE_WAYPOINT:
+            self._begin_spline(target, nav)
+            self.target_alt = alt
         else:
             self.target_ne = target
             if command != NAV_LAND:
                 self.target_alt = alt
+        if command != NAV_SPLINE_WAYPOINT:
+            self.spline_end_tangent = None
         return ""
+
+    def _begin_spline(self, end: tuple[float, float], nav: NavState) -> None:
+        """SPLINE_WAYPOINT: a cubic Hermite curve from the last destination (or here) through
+        ``end``, as a Catmull-Rom spline: it leaves along the previous spline leg's end tangent
+        (else straight toward ``end``) and passes ``end`` along the line from its start to the
+        next NAV item's point (else straight on); the target point runs along it at the move
+        speed (ArduPilot's spline differs in detail: AC_WPNav's SCurve and spline shapes)."""
+        start = self.target_ne if self.target_ne is not None else (nav.north, nav.east)
+        chord = (end[0] - start[0], end[1] - start[1])
+        start_tangent = self.spline_end_tangent or chord
+        end_tangent = chord
+        following = self._next_location(nav)
+        if following is not None:
+            end_tangent = (0.5 * (following[0] - start[0]), 0.5 * (following[1] - start[1]))
+        self.spline = Spline(start, start_tangent, end, end_tangent)
+        self.spline_s = 0.0
+        self.spline_end_tangent = end_tangent
+        self.target_ne = start
+
+    def _next_location(self, nav: NavState) -> tuple[float, float] | None:
+        """The point of the next NAV item after the current one, if it flies to one (DO items
+        skipped; None at a DO_JUMP, the end, or an item that cannot be placed)."""
+        for item in self.mission[self.mission_index + 1:]:
+            if item.command == DO_JUMP:
+                return None
+            if item.command in NAV_COMMANDS:
+                if item.command not in LOCATION_COMMANDS or item.command == NAV_TAKEOFF:
+                    return None
+                try:
+                    return self._item_target(item, nav)[0]
+                except ValueError:
+                    return None
+        return None
 
     def _begin_circle(self, item: MissionItem, centre: tuple[float, float],
                       nav: NavState) -> None:
@@ -819,7 +927,7 @@ class Navigator:
                 self._advance(nav)
             return self._hold(nav)
         if cmd in WAYPOINT_COMMANDS:
-            if self._arrived(nav):
+            if self.spline is None and self._arrived(nav):
                 hold_s = item.param1 if item.param1 > 0.0 else 0.0
                 if self.loiter_until_us is None:
                     self.loiter_until_us = nav.t_us + round(hold_s * 1e6)

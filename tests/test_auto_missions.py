@@ -29,6 +29,7 @@ from firmware_emul.flight import (
     NAV_LOITER_TURNS,
     NAV_LOITER_UNLIM,
     NAV_RETURN_TO_LAUNCH,
+    NAV_SPLINE_WAYPOINT,
     NAV_WAYPOINT,
 )
 from firmware_emul.sim import InProcessSim
@@ -309,6 +310,30 @@ def test_loiter_turns_circles_its_turns_around_the_point() -> None:
     assert len(radii) * DT == pytest.approx(18.0, abs=1.0)
     assert (sim.t_us - t0) > 18e6
     assert 4.5 < min(radii[20:]) and max(radii[20:]) < 7.5
+
+
+@pytest.mark.slow
+def test_spline_waypoints_are_passed_through_without_stopping() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    points = [(n0 + 20.0, e0), (n0 + 20.0, e0 + 20.0), (n0, e0 + 20.0)]
+    start(sim, [item(0, NAV_WAYPOINT)]
+          + [item(i + 1, NAV_SPLINE_WAYPOINT, *p) for i, p in enumerate(points)]
+          + [item(4, NAV_WAYPOINT, n0, e0)])
+    closest = [math.inf] * 3
+    corner_speeds: list[float] = []
+
+    def sample(s: InProcessSim) -> None:
+        north, east = s.world.outputs()[0], -s.world.outputs()[1]
+        for i, (pn, pe) in enumerate(points):
+            closest[i] = min(closest[i], math.hypot(north - pn, east - pe))
+        if s.firmware.nav.mission_index in (2, 3):  # the legs through the two corners
+            corner_speeds.append(s.firmware.telemetry().groundspeed)
+
+    fly(sim, 40.0, sample)
+    assert sim.firmware.nav.mission_done
+    assert max(closest) < 1.5  # through each point
+    assert min(corner_speeds) > 3.0  # round the 90 deg corners at speed, no stop
 
 
 @pytest.mark.slow
