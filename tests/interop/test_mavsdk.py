@@ -154,9 +154,12 @@ async def fly(vehicle: RunningVehicle) -> None:
                          "mission: the waypoint 8 m north")
         await first_that(mission.subscribe_mission_progress(),
                          lambda p: p.total == 3 and p.current == 3, "mission: finished")
-        back = await telemetry.position()
-        back_m = (back.latitude_deg - here.latitude_deg) * METRES_PER_DEG_LAT
-        assert abs(back_m) < 1.5, f"mission ended {back_m:.2f} m north of its start"
+        # The last item counts as reached within WPNAV_RADIUS (2 m); the vehicle then holds
+        # at the point. (A single position read here raced the simulated clock: it showed
+        # whatever the vehicle had done in the wall time MAVSDK took to report the progress.)
+        await first_that(telemetry.subscribe_position(),
+                         lambda p: abs(p.latitude_deg - here.latitude_deg) * METRES_PER_DEG_LAT
+                         < 1.5, "mission: back within 1.5 m of its start")
 
         await action.land()
         await first_that(telemetry.subscribe_armed(), lambda armed: not armed,
