@@ -70,6 +70,13 @@ FIXED_YAW_REACHED_RAD = math.radians(2.0)
 #: A SPLINE_WAYPOINT's target point moves on only while the vehicle is within this many
 #: seconds at the move speed of it (at least 2 m).
 SPLINE_LEASH_S = 1.0
+#: Longest hold of a WAYPOINT / LOITER_TIME and longest NAV_DELAY [s] (ArduPilot stores the
+#: hold time in 16 bits).
+MAX_HOLD_S = 65535.0
+#: Largest LOITER_TURNS radius [m] and number of turns (ArduPilot's storage: 255 m, or 255 x
+#: 10 m for larger radii, and 255 turns).
+MAX_CIRCLE_RADIUS_M = 2550.0
+MAX_TURNS = 255.0
 #: A DO_JUMP repeat count of -1 repeats forever (ArduPilot AP_MISSION_JUMP_REPEAT_FOREVER).
 JUMP_REPEAT_FOREVER = -1
 
@@ -775,6 +782,8 @@ class Navigator:
                 return str(exc)
         if command == NAV_DELAY and not item.param1 >= 0.0:
             return "a delay until a time of day is not supported"
+        if command == NAV_DELAY and not item.param1 <= MAX_HOLD_S:
+            return f"a delay longer than {MAX_HOLD_S:g} s"
         if self.auto_yaw not in (AutoYaw.ROI, AutoYaw.FIXED) or (
                 self.auto_yaw == AutoYaw.FIXED and self.limits.wp_yaw_behavior != WP_YAW_NONE):
             self.auto_yaw = auto_yaw_default(self.limits.wp_yaw_behavior,
@@ -789,7 +798,7 @@ class Navigator:
             self.rtl_stage = "climb"
         elif command == NAV_DELAY:
             self.target_ne, self.target_alt = target, alt
-            self.loiter_until_us = nav.t_us + round(item.param1 * 1e6)
+            self.loiter_until_us = nav.t_us + round(item.param1 * 1e6)  # checked finite above
         elif command == NAV_LOITER_TURNS:
             self._begin_circle(item, target, nav)
             self.target_alt = alt
@@ -846,11 +855,11 @@ class Navigator:
         radius = abs(item.param3)
         if not (math.isfinite(radius) and radius > 0.0):
             radius = self.limits.circle_radius
-        radius = max(radius, 1.0)
+        radius = max(1.0, min(radius, MAX_CIRCLE_RADIUS_M))
         rate = min(abs(self.limits.circle_rate), self.speed / radius)
         if item.param3 < 0.0:
             rate = -rate
-        turns = item.param1 if math.isfinite(item.param1) and item.param1 > 0.0 else 0.0
+        turns = min(item.param1, MAX_TURNS) if item.param1 > 0.0 else 0.0  # NaN: 0 turns
         self.circle = Circle(centre[0], centre[1], radius, rate, turns * 2.0 * math.pi)
         d_north, d_east = nav.north - centre[0], nav.east - centre[1]
         distance = math.hypot(d_north, d_east)
@@ -928,7 +937,7 @@ class Navigator:
             return self._hold(nav)
         if cmd in WAYPOINT_COMMANDS:
             if self.spline is None and self._arrived(nav):
-                hold_s = item.param1 if item.param1 > 0.0 else 0.0
+                hold_s = min(item.param1, MAX_HOLD_S) if item.param1 > 0.0 else 0.0
                 if self.loiter_until_us is None:
                     self.loiter_until_us = nav.t_us + round(hold_s * 1e6)
                 if nav.t_us >= self.loiter_until_us:

@@ -15,7 +15,8 @@ wild = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
                  st.sampled_from([0.0, -1.0, 1.0, 0.5, 1e9, -1e9, 3.4e38]))
 small_int = st.integers(min_value=-5, max_value=70000)
 mission_item = st.builds(MissionItem, st.integers(0, 5), st.integers(0, 12),
-                         st.sampled_from([16, 19, 20, 21, 22, 178, 5001, 5003, 9999]),
+                         st.sampled_from([16, 17, 18, 19, 20, 21, 22, 82, 93, 115, 177, 178,
+                                          189, 195, 197, 201, 5001, 5003, 9999]),
                          st.integers(0, 1), st.integers(0, 1), wild, wild, wild, wild,
                          st.integers(-2**31, 2**31 - 1), st.integers(-2**31, 2**31 - 1), wild)
 
@@ -24,7 +25,10 @@ calls = st.one_of(
     st.tuples(st.just("takeoff"), st.tuples(wild)),
     st.tuples(st.just("land"), st.tuples()),
     st.tuples(st.just("return_to_launch"), st.tuples()),
-    st.tuples(st.just("reposition"), st.tuples(wild, wild, wild)),
+    st.tuples(st.just("reposition"), st.tuples(wild, wild, wild, st.booleans())),
+    st.tuples(st.just("condition_yaw"), st.tuples(wild, wild, st.integers(-1, 1), st.booleans())),
+    st.tuples(st.just("set_roi"), st.tuples(st.one_of(st.none(), wild), wild)),
+    st.tuples(st.just("start_landing_sequence"), st.tuples()),
     st.tuples(st.just("set_position_target_ned"), st.tuples(wild, wild, wild, wild)),
     st.tuples(st.just("set_velocity_target_ned"),
               st.tuples(wild, wild, wild, wild, st.booleans())),
