@@ -12,6 +12,7 @@ at their own rates, and the tasks below run at theirs:
 | position | 50 Hz | horizontal position controller (lean angles) |
 | land_detector | 50 Hz | landed state, auto-disarm and the crash check |
 | failsafes | 10 Hz | GCS, battery and sensor-link monitors |
+| rc_input | 10 Hz | the flight-mode switch (FLTMODE_CH) |
 
 ``Firmware`` implements ``vehicle_api.VehicleApi`` for the MAVLink layer and
 ``handle(SensorFrame) -> ActuatorFrame`` for the physics link.
@@ -39,6 +40,8 @@ from firmware_emul.estimation.attitude import AttitudeFilterGains, MahonyFilter
 from firmware_emul.estimation.position import PositionFilter, local_tangent_plane
 from firmware_emul.flight import (
     AUTO_COMMANDS,
+    DO_JUMP,
+    DO_LAND_START,
     FLOWN_FRAMES,
     Navigator,
     NavLimits,
@@ -77,6 +80,7 @@ from firmware_emul.vehicle.land_detector import LandDetector, LandDetectorConfig
 from firmware_emul.vehicle.modes import Mode, ModeManager, mode_info, system_status
 from firmware_emul.vehicle.param_defs import default_store
 from firmware_emul.vehicle.params import ParamStore, ParamValue
+from firmware_emul.vehicle.radio import ModeSwitch, RcChannelConfig, stick, throttle
 from firmware_emul.vehicle.sim_params import (
     PULSE_TIME_PARAMS,
     SENSOR_PARAMS,
@@ -231,6 +235,7 @@ class Firmware:
         self.pilot = PilotInput()
         self._pilot_us = -PILOT_INPUT_TIMEOUT_US
         self.rc_channels: tuple[int, ...] = (0,) * 8
+        self.mode_switch = ModeSwitch()
         self.landed = True
         #: the land detector saw a touchdown since arming (AUTO then idles on the ground)
         self.touched_down = False
@@ -244,6 +249,7 @@ class Firmware:
         s.add_task("position", 20_000, self._position_loop)
         s.add_task("land_detector", 20_000, self._land_detector)
         s.add_task("failsafes", 100_000, self._failsafes)
+        s.add_task("rc_input", 100_000, self._rc_input)
         for name, result in self.probe_results.items():
             if not result.ok and name != "GPS":  # the GPS is found by its data, later
                 self._text(MAV_SEVERITY_CRITICAL, f"{name}: probe failed: {result.reason}")
@@ -306,6 +312,8 @@ class Firmware:
         p = self.params
         v = self._param_values()
         self.spin_arm = p.as_float("MOT_SPIN_ARM")
+        # roll, pitch, throttle, yaw on channels 1-4 (ArduPilot's RCMAP defaults)
+        self.rc_config = tuple(RcChannelConfig.from_params(p, n) for n in range(1, 5))
         self.compass_offsets = tuple(p.as_float(f"COMPASS_OFS_{a}") * 1e-3 for a in "XYZ")
         self.ahrs.gains = self._ahrs_gains()
         self.arming.set_config(ArmingConfig.from_params(p))
@@ -334,6 +342,10 @@ class Firmware:
             rtl_speed=(p.as_float("RTL_SPEED") or p.as_float("WPNAV_SPEED")) / 100.0,
             rtl_alt_final=p.as_float("RTL_ALT_FINAL") / 100.0,
             rtl_loiter_s=p.as_float("RTL_LOIT_TIME") / 1000.0,
+            wp_yaw_behavior=int(p.get("WP_YAW_BEHAVIOR")),
+            yaw_slew=math.radians(p.as_float("ATC_SLEW_YAW") / 100.0),
+            circle_radius=p.as_float("CIRCLE_RADIUS") / 100.0,
+            circle_rate=math.radians(p.as_float("CIRCLE_RATE")),
         )
         if self._nav is None:
             self._nav = Navigator(self.position_ctl, limits)
@@ -850,12 +862,26 @@ class Firmware:
             return CommandOutcome(Result.TEMPORARILY_REJECTED, f"{what}: take off first")
         return None
 
-    def reposition(self, lat_deg: float, lon_deg: float, relative_alt_m: float) -> CommandOutcome:
+    def reposition(self, lat_deg: float, lon_deg: float, relative_alt_m: float,
+                   change_mode: bool = False) -> CommandOutcome:
         for v in (lat_deg, lon_deg, relative_alt_m):
             if not math.isfinite(v):
                 return CommandOutcome(Result.DENIED, "Reposition: non-finite target")
         if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
             return CommandOutcome(Result.DENIED, "Reposition: latitude/longitude out of range")
+        if change_mode and self.modes.mode != Mode.GUIDED:
+            # MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, as ArduCopter: check that the target can be
+            # flown in GUIDED, then switch to GUIDED and go there.
+            if not self.position_valid:
+                return CommandOutcome(Result.FAILED, "Reposition: no position estimate")
+            if self.landed:
+                return CommandOutcome(Result.TEMPORARILY_REJECTED, "Reposition: take off first")
+            changed = self._change_mode(Mode.GUIDED, "GCS_COMMAND")
+            if not changed.ok:
+                return changed
+        elif self.modes.mode != Mode.GUIDED:
+            return CommandOutcome(Result.DENIED, "Reposition: mode must be GUIDED (or the "
+                                  "change-mode flag set)")
         refusal = self._guided_only("Reposition")
         if refusal:
             return refusal
@@ -890,6 +916,35 @@ class Firmware:
             c, s = math.cos(yaw), math.sin(yaw)
             v_north, v_east = c * v_north - s * v_east, s * v_north + c * v_east
         self.nav.set_velocity(v_north, v_east, v_down, yaw_rad, self.now_us)
+        return ACCEPTED
+
+    def condition_yaw(self, angle_deg: float, rate_dps: float, direction: int,
+                      relative: bool) -> CommandOutcome:
+        if not (math.isfinite(angle_deg) and 0.0 <= angle_deg <= 360.0):
+            return CommandOutcome(Result.DENIED, f"Yaw: angle must be in 0..360 deg, got "
+                                  f"{angle_deg!r}")
+        if not math.isfinite(rate_dps):
+            return CommandOutcome(Result.DENIED, f"Yaw: bad rate {rate_dps!r}")
+        if self.modes.mode not in (Mode.GUIDED, Mode.AUTO):
+            return CommandOutcome(Result.FAILED, "Yaw: mode must be GUIDED or AUTO")
+        if not self.arming.armed or self.landed:
+            return CommandOutcome(Result.FAILED, "Yaw: not flying")
+        self.nav.set_fixed_yaw(angle_deg, rate_dps, direction, relative,
+                               self.ahrs.estimate().yaw)
+        return ACCEPTED
+
+    def set_roi(self, lat_deg: float | None, lon_deg: float | None) -> CommandOutcome:
+        if lat_deg is None or lon_deg is None:
+            self.nav.set_roi(None)
+            return ACCEPTED
+        if not (math.isfinite(lat_deg) and math.isfinite(lon_deg) and abs(lat_deg) <= 90.0
+                and abs(lon_deg) <= 180.0):
+            return CommandOutcome(Result.DENIED, f"ROI: bad location {lat_deg!r}, {lon_deg!r}")
+        if self.modes.mode not in (Mode.GUIDED, Mode.AUTO):
+            return CommandOutcome(Result.FAILED, "ROI: mode must be GUIDED or AUTO")
+        if self.origin is None:
+            return CommandOutcome(Result.FAILED, "ROI: no position origin yet")
+        self.nav.set_roi(local_tangent_plane(lat_deg, lon_deg, self.origin[0], self.origin[1]))
         return ACCEPTED
 
     def change_speed(self, speed_mps: float) -> CommandOutcome:
@@ -947,10 +1002,23 @@ class Firmware:
             elif pwm != 65535 and 800 <= pwm <= 2200:  # 65535: leave as it is
                 chans[i] = int(pwm)
         self.rc_channels = tuple(chans)
-        norm = [(c - 1500) / 500.0 if c else 0.0 for c in chans[:4]]
+        roll_cfg, pitch_cfg, throttle_cfg, yaw_cfg = self.rc_config
+        roll = stick(chans[0], roll_cfg) if chans[0] else 0.0
+        pitch = stick(chans[1], pitch_cfg) if chans[1] else 0.0
+        yaw = stick(chans[3], yaw_cfg) if chans[3] else 0.0
         # A released throttle is a centred stick (hold altitude), never "throttle 0".
-        throttle = (chans[2] - 1000) / 1000.0 if chans[2] else 0.5
-        self.manual_control(-norm[1], norm[0], throttle, norm[3])
+        thr = throttle(chans[2], throttle_cfg) if chans[2] else 0.5
+        # Pitch stick up (high PWM) is nose up: MANUAL_CONTROL x is forward.
+        self.manual_control(-pitch, roll, thr, yaw)
+
+    def _rc_input(self) -> None:
+        """The flight-mode switch: a new position of channel FLTMODE_CH selects FLTMODEn."""
+        channel = int(self.params.get("FLTMODE_CH"))
+        if not 1 <= channel <= len(self.rc_channels):
+            return
+        position = self.mode_switch.update(self.rc_channels[channel - 1], self.now_us)
+        if position is not None:
+            self._change_mode(int(self.params.get(f"FLTMODE{position + 1}")), "RC_COMMAND")
 
     def set_home(self, lat_deg, lon_deg, alt_msl_m) -> CommandOutcome:
         if lat_deg is None:
@@ -976,6 +1044,15 @@ class Firmware:
         self.nav.mission_index = first
         return self._change_mode(Mode.AUTO, "MISSION_START")
 
+    def start_landing_sequence(self) -> CommandOutcome:
+        for index, item in enumerate(self.missions[0]):
+            if index > 0 and item.command == DO_LAND_START:
+                self.nav.mission_index = index
+                self.nav.mission_done = False
+                # ArduCopter flies this in its AUTO_RTL mode (27); this vehicle flies it in AUTO.
+                return self._change_mode(Mode.AUTO, "GCS_COMMAND")
+        return CommandOutcome(Result.FAILED, "Mission: no DO_LAND_START item")
+
     def set_mission(self, mission_type: int, items: list[MissionItem]) -> CommandOutcome:
         if mission_type not in self.missions:
             return CommandOutcome(Result.DENIED, f"Mission type {mission_type} unknown")
@@ -986,6 +1063,12 @@ class Firmware:
                     return CommandOutcome(Result.DENIED,
                                           f"Mission: frame {item.frame} at #{item.seq} not "
                                           f"supported")
+                if item.seq > 0 and item.command == DO_JUMP and not (
+                        1 <= item.param1 < len(items) and item.param1 == int(item.param1)):
+                    # As ArduPilot's upload check: a jump to item 0 or past the end.
+                    return CommandOutcome(Result.DENIED,
+                                          f"Mission: DO_JUMP at #{item.seq} to a missing item "
+                                          f"{item.param1:g}")
                 if item.seq > 0 and item.command not in AUTO_COMMANDS:
                     self._text(MAV_SEVERITY_WARNING,
                                f"Mission: command {item.command} at #{item.seq} not supported")
@@ -1106,6 +1189,8 @@ class Firmware:
             estimator_variances=(pos.vel_std, pos.pos_std, 0.1, 0.05, 0.0),
             truth=self.truth, fence_enabled=bool(self.fence.config.enable),
             fence_breached=self.fence.active, mission_count=len(self.missions[0]),
+            vibration=self.sensors.imu.vibration.levels(),
+            accel_clipping=self.sensors.imu.vibration.clipping,
         )
 
 
