@@ -66,6 +66,7 @@ HOT_MODULES: tuple[str, ...] = (
     "firmware_emul.hal.clock",
     "firmware_emul.hal.scheduler",
     "firmware_emul.hal.board",
+    "firmware_emul.hal.faults",
     "firmware_emul.hal.devices.mpu6000",
     "firmware_emul.hal.devices.ms5611",
     "firmware_emul.hal.devices.ina226",
@@ -94,6 +95,10 @@ HOT_MODULES: tuple[str, ...] = (
     "firmware_emul.vehicle.fence",
     "firmware_emul.vehicle.land_detector",
     "firmware_emul.vehicle.modes",
+    "firmware_emul.vehicle.crash_check",
+    "firmware_emul.vehicle.radio",
+    "firmware_emul.logger.structure",
+    "firmware_emul.logger.onboard",
     "firmware_emul.flight",
     "firmware_emul.firmware",
 )
