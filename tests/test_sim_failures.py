@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+from types import SimpleNamespace
 
 import pytest
 
@@ -124,8 +125,9 @@ def test_a_physical_setting_goes_out_once_with_the_next_answer() -> None:
     sim = on_the_ground()
     fw = sim.firmware
     answers = []
-    handle = fw.handle
-    sim.firmware.handle = lambda frame: answers.append(handle(frame)) or answers[-1]
+    inner = sim.loop.controller  # the firmware's class may be compiled: wrap the controller
+    sim.loop.controller = SimpleNamespace(
+        handle=lambda frame: answers.append(inner.handle(frame)) or answers[-1])
     fw.params.set("SIM_ENGINE_FAIL", 2)
     fw.params.set("SIM_ENGINE_MUL", 0.3)
     sim.run_for(0.01)

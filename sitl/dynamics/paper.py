@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from typing import ClassVar
 
 from sitl.params import PAPER, QuadParams
 
@@ -72,7 +73,7 @@ class PaperModel:
         without: names of TERMS to switch off.
     """
 
-    name = "paper"
+    name: ClassVar[str] = "paper"
 
     def __init__(self, params: QuadParams = PAPER, without: Iterable[str] = ()) -> None:
         self.params = params

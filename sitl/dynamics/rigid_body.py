@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from typing import ClassVar
 
 from sitl.dynamics.paper import ZERO3, State, Vec3, check_terms, euler_coupling
 from sitl.frames import euler_to_quat, quat_to_euler
@@ -44,7 +45,7 @@ TERMS: dict[str, str] = {
 class RigidBodyModel:
     """Newton-Euler with errata E1-E3 corrected, quaternion attitude, classic RK4."""
 
-    name = "rigid-body"
+    name: ClassVar[str] = "rigid-body"
 
     def __init__(self, params: QuadParams = PAPER, without: Iterable[str] = ()) -> None:
         self.params = params
