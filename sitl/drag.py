@@ -72,7 +72,7 @@ class BodyDrag:
         """Damping torque [N m, BF] for body rates ``omega_b`` [rad/s, BF]: M_i = -k_i w_i."""
         wx, wy, wz = omega_b
         total = wx + wy + wz
-        if total - total != 0.0:  # NaN exactly when a rate is not finite (or they overflow)
+        if not math.isfinite(total):  # a rate that is not finite (or rates that overflow)
             raise ValueError(f"drag body rates {omega_b!r} rad/s are not finite")
         kx, ky, kz = self._k
         return (-kx * wx, -ky * wy, -kz * wz)

@@ -330,7 +330,7 @@ class WindField:
 
         ``altitude_agl_m`` [m] and ``airspeed_mps`` [m/s] feed the turbulence scales.
         """
-        if t_s - t_s != 0.0:  # NaN exactly for NaN and infinities (a call less per step)
+        if not math.isfinite(t_s):
             raise ValueError(f"wind time {t_s!r} s is not a finite number")
         x, y, z = self.steady_nwu
         if t_s < self._last_gust_end:

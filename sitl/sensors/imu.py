@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from sitl.frames import Vec3
 from sitl.samples import ImuSample
 from sitl.sensors.noise import (
+    DriftingBias,
     GaussianStream,
     SampleClock,
     check_finite_nonnegative,
@@ -92,21 +93,20 @@ class ImuParams:
 class ImuModel:
     """Gyro + accelerometer + die thermometer; ``sample()`` once per physics step.
 
-    Pure-Python scalar math (a few microseconds per sample); every random number comes from
-    the ``GaussianStream`` given at construction (the turn-on biases are drawn there, gyro
-    x, y, z then accel x, y, z, in FRD).
+    Scalar math, compiled with the hot path; every random number comes from the
+    ``GaussianStream`` given at construction (the turn-on biases are drawn there, gyro x, y, z
+    then accel x, y, z, in FRD; then per sample the bias walks in that order, then the white
+    noise).
     """
 
     __slots__ = (
         "params",
         "_noise",
         "_clock",
-        "_bias",
+        "_biases",
         "_gyro_std",
         "_accel_std",
         "_step_dt_s",
-        "_gyro_drift_step",
-        "_accel_drift_step",
         "_heating_excess_k",
         "_heating_gain",
     )
@@ -115,19 +115,19 @@ class ImuModel:
         self.params = params
         self._noise = noise
         self._clock = SampleClock("ImuModel")
-        nxt = noise.next
-        gs, acs = params.gyro_bias_sigma, params.accel_bias_sigma
-        # Bias state in FRD, the frame the chip measures in: gyro p, q, r then accel x, y, z.
-        self._bias = [gs * nxt() if gs > 0.0 else 0.0 for _ in range(3)] + [
-            acs * nxt() if acs > 0.0 else 0.0 for _ in range(3)
+        # The biases in FRD, the frame the chip measures in: gyro p, q, r then accel x, y, z.
+        self._biases = [
+            DriftingBias(params.gyro_bias_sigma, params.gyro_drift_density, noise)
+            for _ in range(3)
+        ] + [
+            DriftingBias(params.accel_bias_sigma, params.accel_drift_density, noise)
+            for _ in range(3)
         ]
         self._gyro_std = params.gyro_noise_std
         self._accel_std = params.accel_noise_std
-        # Random-walk increments and self-heating gain for the last step length (steps are
-        # almost always the same length, so they are recomputed only when it changes).
+        # Self-heating gain for the last step length (steps are almost always the same
+        # length, so it is recomputed only when that changes).
         self._step_dt_s = 0.0
-        self._gyro_drift_step = 0.0
-        self._accel_drift_step = 0.0
         self._heating_gain = 0.0
         self._heating_excess_k = 0.0 if params.self_heating_tau_s > 0.0 else params.self_heating_k
 
@@ -144,22 +144,18 @@ class ImuModel:
     @property
     def gyro_bias_frd(self) -> Vec3:
         """The current gyro bias [rad/s, FRD] (truth, for tests and logs)."""
-        b = self._bias
-        return (b[0], b[1], b[2])
+        b = self._biases
+        return (b[0].value, b[1].value, b[2].value)
 
     @property
     def accel_bias_frd(self) -> Vec3:
         """The current accelerometer bias [m/s^2, FRD] (truth, for tests and logs)."""
-        b = self._bias
-        return (b[3], b[4], b[5])
+        b = self._biases
+        return (b[3].value, b[4].value, b[5].value)
 
     def _set_step(self, dt_s: float) -> None:
-        params = self.params
-        root_dt = math.sqrt(dt_s)
         self._step_dt_s = dt_s
-        self._gyro_drift_step = params.gyro_drift_density * root_dt
-        self._accel_drift_step = params.accel_drift_density * root_dt
-        tau = params.self_heating_tau_s
+        tau = self.params.self_heating_tau_s
         self._heating_gain = 1.0 - math.exp(-dt_s / tau) if tau > 0.0 else 1.0
 
     def sample(
@@ -181,7 +177,7 @@ class ImuModel:
         fx, fy, fz = specific_force_b
         wx, wy, wz = omega_b
         check = fx + fy + fz + wx + wy + wz + temperature_c
-        if check - check != 0.0 or temperature_c < -273.15:
+        if not math.isfinite(check) or temperature_c < -273.15:
             raise ValueError(
                 "ImuModel.sample: inputs must be finite (and the temperature above -273.15 "
                 "degC), got specific_force_b="
@@ -189,20 +185,10 @@ class ImuModel:
             )
         dt_s = self._clock.step_s(t_us)
         nxt = self._noise.next
-        b = self._bias
+        bg_p, bg_q, bg_r, ba_x, ba_y, ba_z = [bias.advance(dt_s) for bias in self._biases]
         if dt_s > 0.0:
             if dt_s != self._step_dt_s:
                 self._set_step(dt_s)
-            step = self._gyro_drift_step
-            if step > 0.0:
-                b[0] += step * nxt()
-                b[1] += step * nxt()
-                b[2] += step * nxt()
-            step = self._accel_drift_step
-            if step > 0.0:
-                b[3] += step * nxt()
-                b[4] += step * nxt()
-                b[5] += step * nxt()
             # First-order lag of the die's excess temperature towards self_heating_k.
             self._heating_excess_k += (
                 self.params.self_heating_k - self._heating_excess_k
@@ -212,14 +198,15 @@ class ImuModel:
         ax, ay, az = fx, -fy, -fz
         std = self._gyro_std
         if std > 0.0:
-            gyro = (b[0] + p + std * nxt(), b[1] + q + std * nxt(), b[2] + r + std * nxt())
+            gyro = (bg_p + p + std * nxt(), bg_q + q + std * nxt(), bg_r + r + std * nxt())
         else:
-            gyro = (b[0] + p, b[1] + q, b[2] + r)
+            gyro = (bg_p + p, bg_q + q, bg_r + r)
         std = self._accel_std
         if std > 0.0:
-            accel = (b[3] + ax + std * nxt(), b[4] + ay + std * nxt(), b[5] + az + std * nxt())
+            accel = (ba_x + ax + std * nxt(), ba_y + ay + std * nxt(),
+                     ba_z + az + std * nxt())
         else:
-            accel = (b[3] + ax, b[4] + ay, b[5] + az)
+            accel = (ba_x + ax, ba_y + ay, ba_z + az)
         die_c = temperature_c + self._heating_excess_k
         std = self.params.temperature_noise_std_k
         if std > 0.0:
