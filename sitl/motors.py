@@ -57,7 +57,7 @@ def _check_voltage_ratio(voltage_ratio: float) -> float:
     """The usable fraction of max speed: voltage_ratio clamped to at most 1."""
     if not (math.isfinite(voltage_ratio) and voltage_ratio >= 0.0):
         raise ValueError(f"voltage_ratio must be finite and >= 0, got {voltage_ratio!r}")
-    return voltage_ratio if voltage_ratio < 1.0 else 1.0
+    return min(1.0, voltage_ratio)
 
 
 class Motors:
@@ -139,7 +139,7 @@ class Motors:
         ratio = voltage_ratio
         if not 0.0 <= ratio < math.inf:
             _check_voltage_ratio(ratio)
-        w_max = self.params.max_speed_radps * (ratio if ratio < 1.0 else 1.0)
+        w_max = self.params.max_speed_radps * (min(1.0, ratio))
         u1, u2, u3, u4 = commands[0], commands[1], commands[2], commands[3]
         t1 = u1 * w_max if 0.0 < u1 < 1.0 else self._target(u1, w_max)
         t2 = u2 * w_max if 0.0 < u2 < 1.0 else self._target(u2, w_max)

@@ -106,20 +106,19 @@ class AltitudeController:
                 if not math.isfinite(v):
                     raise ValueError(f"altitude controller input {name} must be finite, "
                                      f"got {v!r}")
-        # the clamps are if-expressions, each the exact max/min it replaces (500 Hz)
         g, af = self.gains, self.airframe
         limit_up, limit_dn = g.pilot_speed_up, -g.pilot_speed_dn
-        climb_t = climb_target if climb_target < limit_up else limit_up
-        climb_t = climb_t if climb_t > limit_dn else limit_dn
+        climb_t = min(limit_up, climb_target)
+        climb_t = max(limit_dn, climb_t)
         accel_t = g.psc_velz_p * (climb_t - climb_rate)
         accel_max = g.pilot_accel_z
-        accel_t = accel_t if accel_t < accel_max else accel_max
-        accel_t = accel_t if accel_t > -accel_max else -accel_max
+        accel_t = min(accel_max, accel_t)
+        accel_t = max(-accel_max, accel_t)
         accel_cmd = self._accz.update(accel_t, accel_up, dt, limit, accel_t)
         tilt = math.cos(roll) * math.cos(pitch)
-        tilt = tilt if tilt > g.min_tilt_cos else g.min_tilt_cos
+        tilt = max(g.min_tilt_cos, tilt)
         thrust = af.mass * (af.gravity + accel_cmd) / tilt
         max_thrust = af.max_thrust
-        thrust = thrust if thrust < max_thrust else max_thrust
-        thrust = thrust if thrust > 0.0 else 0.0
+        thrust = min(max_thrust, thrust)
+        thrust = max(0.0, thrust)
         return ThrustDemand(thrust, climb_t, accel_t)

@@ -203,19 +203,19 @@ class AttitudeController:
         p = 1.0 * d_roll + 0.0 * d_pitch + -st * d_yaw
         q = 0.0 * d_roll + cf * d_pitch + (sf * ct) * d_yaw
         r = 0.0 * d_roll + -sf * d_pitch + (cf * ct) * d_yaw
-        # each limited to +-ATC_RATE_*_MAX, 0 = no limit (if-expressions: 500 Hz)
+        # each limited to +-ATC_RATE_*_MAX, 0 = no limit
         lim = g.atc_rate_r_max
         if not lim <= 0.0:
-            p = p if p < lim else lim
-            p = p if p > -lim else -lim
+            p = min(lim, p)
+            p = max(-lim, p)
         lim = g.atc_rate_p_max
         if not lim <= 0.0:
-            q = q if q < lim else lim
-            q = q if q > -lim else -lim
+            q = min(lim, q)
+            q = max(-lim, q)
         lim = g.atc_rate_y_max
         if not lim <= 0.0:
-            r = r if r < lim else lim
-            r = r if r > -lim else -lim
+            r = min(lim, r)
+            r = max(-lim, r)
         return self.update_rates((p, q, r), state.rates, dt, limit)
 
     def update_rates(

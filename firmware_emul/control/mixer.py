@@ -110,9 +110,7 @@ class Mixer:
         """Commands for total thrust ``thrust`` [N] and torque demands (tx, ty, tz) [N m] about
         the FRD body axes.
 
-        Written for speed (500 Hz): the four rotors are unrolled and every clamp is an
-        if-expression, each the exact ``min``/``max`` it replaces (``min(a, b)`` is
-        ``b if b < a else a``), in the same order."""
+        The four rotors are written out (500 Hz)."""
         if not math.isfinite(thrust + tx + ty + tz):  # a NaN or inf in any of them
             for name, v in (("thrust", thrust), ("tx", tx), ("ty", ty), ("tz", tz)):
                 if not math.isfinite(v):
@@ -130,7 +128,7 @@ class Mixer:
         # 1. roll/pitch parts of s1..s4 are (-ay, -ax, ay, ax); their span 2 max(|ax|, |ay|)
         #    must fit, else both are scaled by one factor (the torque keeps its direction)
         abs_ax, abs_ay = abs(ax), abs(ay)
-        rp_span = 2.0 * (abs_ay if abs_ay > abs_ax else abs_ax)
+        rp_span = 2.0 * max(abs_ax, abs_ay)
         if rp_span > span:
             scale = span / rp_span
             limit_roll = ax != 0.0
@@ -197,21 +195,19 @@ class Mixer:
         hi = s_max - high
         limit_thrust_up = coll > hi
         limit_thrust_down = coll < lo
-        if not coll < hi:
-            coll = hi
-        if not coll > lo:
-            coll = lo
+        coll = min(hi, coll)
+        coll = max(lo, coll)
 
         sqrt = math.sqrt
         s1, s2, s3, s4 = coll + p1, coll + p2, coll + p3, coll + p4
-        s1 = s1 if s1 < s_max else s_max
-        s2 = s2 if s2 < s_max else s_max
-        s3 = s3 if s3 < s_max else s_max
-        s4 = s4 if s4 < s_max else s_max
-        w1 = sqrt(s1 if s1 > s_min else s_min)
-        w2 = sqrt(s2 if s2 > s_min else s_min)
-        w3 = sqrt(s3 if s3 > s_min else s_min)
-        w4 = sqrt(s4 if s4 > s_min else s_min)
+        s1 = min(s_max, s1)
+        s2 = min(s_max, s2)
+        s3 = min(s_max, s3)
+        s4 = min(s_max, s4)
+        w1 = sqrt(max(s_min, s1))
+        w2 = sqrt(max(s_min, s2))
+        w3 = sqrt(max(s_min, s3))
+        w4 = sqrt(max(s_min, s4))
         return MixerOutput(
             (w1 / w_max, w2 / w_max, w3 / w_max, w4 / w_max), (w1, w2, w3, w4), limit_roll,
             limit_pitch, limit_yaw, limit_thrust_up, limit_thrust_down,

@@ -142,21 +142,20 @@ class Pid:
         self._prev_error = error
         self._prev_measurement = measurement
 
-        # the clamps are if-expressions, each the exact min/max it replaces (500 Hz)
         integrator = self.integrator
         if g.i > 0.0:
             step = g.i * error * dt
             if not limit or integrator * step < 0.0:
                 imax = g.imax
                 integrator += step
-                integrator = integrator if integrator < imax else imax
-                integrator = integrator if integrator > -imax else -imax
+                integrator = min(imax, integrator)
+                integrator = max(-imax, integrator)
                 self.integrator = integrator
         p_term = self.p_term = g.p * error
         d_term = self.d_term = g.d * self._derivative
         out = p_term + integrator + d_term + feed_forward
         out_max = g.out_max
-        out = out if out < out_max else out_max
-        out = out if out > -out_max else -out_max
+        out = min(out_max, out)
+        out = max(-out_max, out)
         self.output = out
         return out

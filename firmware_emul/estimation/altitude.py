@@ -129,8 +129,7 @@ class AltitudeFilter:
         attitude estimate. Before the first baro sample this only notes the time."""
         if not math.isfinite(accel_up):
             raise ValueError(f"vertical acceleration must be finite, got {accel_up!r}")
-        # the max/min of the original are if-expressions here (each the exact max/min it
-        # replaces), the state read into locals once: this runs at every IMU sample
+        # the state read into locals once: this runs at every IMU sample
         prev = self._t_accel_us
         self._t_accel_us = t_us
         if t_us > self._t_us:
@@ -149,8 +148,8 @@ class AltitudeFilter:
         self._v = v + (accel_up - bias + k2 * e) * dt
         bmax = g.accel_bias_max
         bias = bias - k3 * e * dt
-        bias = bias if bias < bmax else bmax
-        self._bias = bias if bias > -bmax else -bmax
+        bias = min(bmax, bias)
+        self._bias = max(-bmax, bias)
 
     def estimate(self) -> AltitudeEstimate:
         """The current estimate."""

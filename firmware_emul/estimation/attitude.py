@@ -213,10 +213,9 @@ class MahonyFilter:
     def update_imu(self, sample: ImuSample) -> None:
         """One IMU sample: gyro [rad/s, FRD], specific force [m/s^2, FRD].
 
-        Written for speed (it runs at every IMU sample): the freshness checks, the
-        quaternion rotation q * exp(omega dt / 2) and R(q) f + (0, 0, g) are inlined, the
-        rotation matrix of q is formed once, and the clamps are if-branches (each the
-        exact min/max it replaces)."""
+        Written out (it runs at every IMU sample): the freshness checks, the quaternion
+        rotation q * exp(omega dt / 2) and R(q) f + (0, 0, g) are inline, and the rotation
+        matrix of q is formed once."""
         gx, gy, gz = sample.gyro
         fx, fy, fz = sample.accel
         if not math.isfinite(gx + gy + gz + fx + fy + fz):  # a NaN or inf in any of them
@@ -262,8 +261,7 @@ class MahonyFilter:
                 ez = k * (fx * by_ - fy * bx_)
             # a tilt error phi leaves a velocity innovation of about g phi / Kv
             tilt = g.gps_vel_p * math.sqrt(ex * ex + ey * ey + ez * ez)
-            if not tilt < math.pi:
-                tilt = math.pi
+            tilt = min(math.pi, tilt)
         else:
             # Gravity reference: the expected down in body axes is the third row of R.
             kt, kb = kp, g.ki
@@ -271,14 +269,13 @@ class MahonyFilter:
             if f_norm > 0.0:
                 weight = 1.0 - abs(f_norm - g.gravity) / (g.accel_gate * g.gravity)
             if weight > 0.0:
-                if not weight < 1.0:
-                    weight = 1.0
+                weight = min(1.0, weight)
                 vx, vy, vz = -fx / f_norm, -fy / f_norm, -fz / f_norm  # measured down
                 ex = weight * (vy * r22 - vz * r21)  # v x v_est
                 ey = weight * (vz * r20 - vx * r22)
                 ez = weight * (vx * r21 - vy * r20)
                 sin_tilt = math.sqrt(ex * ex + ey * ey + ez * ez) / weight
-                tilt = math.asin(sin_tilt if sin_tilt < 1.0 else 1.0)
+                tilt = math.asin(min(1.0, sin_tilt))
             else:
                 tilt = self._tilt_err
 
@@ -311,14 +308,14 @@ class MahonyFilter:
         bmin = -bmax
         bx, by, bz = self._bias
         bx = bx - kb * ex - ki * mx_
-        bx = bx if bx < bmax else bmax
-        bx = bx if bx > bmin else bmin
+        bx = min(bmax, bx)
+        bx = max(bmin, bx)
         by = by - kb * ey - ki * my_
-        by = by if by < bmax else bmax
-        by = by if by > bmin else bmin
+        by = min(bmax, by)
+        by = max(bmin, by)
         bz = bz - kb * ez - ki * mz_
-        bz = bz if bz < bmax else bmax
-        bz = bz if bz > bmin else bmin
+        bz = min(bmax, bz)
+        bz = max(bmin, bz)
         self._bias = (bx, by, bz)
         p, q, r = gx - bx, gy - by, gz - bz
         self._rates = (p, q, r)

@@ -394,7 +394,7 @@ class OnboardLogger:
         self._write(ls.RATE.encode(
             t, _deg(rt[0]), _deg(rates[0]), outs[0], _deg(rt[1]), _deg(rates[1]), outs[1],
             _deg(rt[2]), _deg(rates[2]), outs[2], thrust.accel_target * 100.0,
-            accel_up * 100.0, fw.thrust_demand / max_thrust if max_thrust > 0.0 else 0.0))
+            accel_up * 100.0, fw.thrust_demand / max(0.0, max_thrust)))
         if self.bitmask & MASK_LOG_PID:
             self._pids(fw)
 
@@ -484,7 +484,7 @@ class OnboardLogger:
     def _ctun(self, fw: Firmware) -> None:
         alt = fw.altitude.estimate()
         max_thrust = fw.airframe.max_thrust
-        scale = 1.0 / max_thrust if max_thrust > 0.0 else 0.0
+        scale = 1.0 / max(0.0, max_thrust)
         target_alt = fw.nav.target_alt if fw.nav.target_alt is not None else alt.altitude
         self._write(ls.CTUN.encode(
             fw.now_us, fw.pilot.throttle, 0.0, fw.thrust_demand * scale,

@@ -329,7 +329,7 @@ class UdpPhysicsLink(_Endpoint):
         retry_at = start + self.retry_interval_s
         resend: bytes | None = None
         while True:
-            got = self._receive(retry_at if retry_at < silent_at else silent_at)
+            got = self._receive(min(silent_at, retry_at))
             if got is None:
                 now = time.monotonic()
                 if now >= silent_at:
