@@ -217,7 +217,7 @@ class Mixer:
         """Thrust [N] and FRD torques [N m] that rotor speeds produce, eqs (38) and (41)
         turned to FRD: the mixer's model of the vehicle, for checks and tests."""
         af = self.airframe
-        s1, s2, s3, s4 = (w * w for w in speeds)
+        s1, s2, s3, s4 = [w * w for w in speeds]
         thrust = af.thrust_coeff * (s1 + s2 + s3 + s4)  # eq (38)
         tau_x = af.arm_length * af.thrust_coeff * (s4 - s2)  # eq (41)
         tau_y = af.arm_length * af.thrust_coeff * (s3 - s1)
