@@ -26,11 +26,15 @@ from sitl.world import World, WorldConfig
 TRUTH_COLUMNS = (*OUTPUT_COLUMNS, "w1", "w2", "w3", "w4")
 TRUTH_PERIOD_US = 10_000  #: simulated time between truth.csv rows [us]
 DEFAULT_EXCHANGE_PERIOD_US = 2000  #: simulated time between sensor frames [us] (500 Hz)
+#: How far [s, wall] the paced physics may fall behind its deadlines and still catch up; a
+#: longer lag (a pause, a stopped process) is not made up by running flat out: pacing
+#: goes on from where the flight is.
+MAX_PACING_LAG_S = 0.1
 
 EXIT_OK = 0  #: the duration was reached
 EXIT_REFUSED = 3  #: the handshake failed (firmware refused the run, or another version)
 EXIT_PEER_BYE = 4  #: the firmware stopped with a BYE
-EXIT_PEER_SILENT = 5  #: the firmware stayed silent for the link's silence timeout
+EXIT_PEER_SILENT = 5  #: the firmware stayed silent for the link timeout
 EXIT_INTERRUPTED = 130  #: Ctrl-C (KeyboardInterrupt)
 
 
@@ -79,7 +83,8 @@ def run_physics(config: WorldConfig, link: PhysicsLink, duration_s: float | None
             round-trip float text, so the same seed gives a byte-identical file.
         speedup: simulated seconds per wall second (1.0 real time); None runs flat out.
             Pacing holds absolute deadlines (start + t_sim / speedup), sleeping only between
-            exchanges, so delays do not accumulate.
+            exchanges, so short delays do not accumulate; after a lag of more than
+            MAX_PACING_LAG_S (a paused process) the deadlines start again from the present.
         exchange_period_us, instance, sysid: the rest of the HELLO.
         pipelined: the pipelined lockstep (sitl.lockstep: each motor command acts one
             exchange later, while the firmware computes the next one); the same seed gives
@@ -132,6 +137,8 @@ def run_physics(config: WorldConfig, link: PhysicsLink, duration_s: float | None
                     delay = wall0 + (world.t_us - t0_us) * 1e-6 / speedup - clock()
                     if delay > 0.0:
                         sleep(delay)
+                    elif delay < -MAX_PACING_LAG_S:
+                        wall0 -= delay
         except PeerSilent as error:
             print(f"physics: {error}; stopping at t = {world.t_us / 1e6} s", file=out)
             bye_reason = "firmware silent"

@@ -399,6 +399,31 @@ def test_run_physics_paces_to_absolute_deadlines() -> None:
     assert wall[0] - 100.0003 == pytest.approx(0.05, abs=1e-9)
 
 
+def test_run_physics_paces_on_from_a_pause_instead_of_making_it_up() -> None:
+    wall = [100.0]
+    looks = [0]
+
+    def clock() -> float:
+        looks[0] += 1
+        wall[0] += 0.0003 if looks[0] != 10 else 3.0  # a 3 s pause at the 10th look
+        return wall[0]
+
+    sleeps: list[float] = []
+
+    def sleep(seconds: float) -> None:
+        sleeps.append(seconds)
+        wall[0] += seconds
+
+    code = run_physics(CONFIG, InProcessLink(CountingFirmware()), 0.1, speedup=2.0,
+                       clock=clock, sleep=sleep)
+    assert code == EXIT_OK
+    # the exchange of the pause does not sleep and paces on from there, no flat-out
+    # catch-up: the other 49 of the 50 exchanges sleep, and the run takes the pause plus
+    # their 49 x 1 ms (without the new start: 8 sleeps, then flat out)
+    assert len(sleeps) == 49
+    assert wall[0] - 100.0003 == pytest.approx(3.0 + 0.049, abs=5e-4)
+
+
 def test_run_physics_reports_a_silent_firmware_by_name() -> None:
     physics = UdpPhysicsLink(LOOPBACK, silence_timeout_s=0.2)
     fw = FirmwareThread(physics.address, CountingFirmware(), name="sleepy", stop_after=10,
