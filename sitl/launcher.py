@@ -176,11 +176,13 @@ def _one_ended(child: Child, physics: Child, firmware: Child, announced: bool,
 
 
 def _stop_all(children: Sequence[Child]) -> None:
-    """SIGTERM each running child (its clean stop), then SIGKILL what is left."""
+    """SIGTERM each running child (its clean stop; with a SIGCONT, so that a stopped one
+    acts on it at once), then SIGKILL what is left."""
     running = [c for c in children if c.process is not None and c.process.poll() is None]
     for c in running:
         try:
             c.process.send_signal(signal.SIGTERM)
+            c.process.send_signal(signal.SIGCONT)
         except ProcessLookupError:
             pass
     for c in running:
