@@ -2,7 +2,8 @@
 
     firmware-emul [--instance N] [--link udp|shm] [--physics HOST:PORT] [--params FILE]
                   [--out udp:HOST:PORT]... [--log DIR] [--dataflash-dir DIR]
-                  [--signing-key FILE] [--no-default-links]
+                  [--signing-key FILE] [--no-default-links] [--connect-timeout S]
+                  [--link-timeout S]
 
 Prints `READY sysid=<n> udp=<host:port,...> tcp=<host:port>` once MAVLink is up.
 """
@@ -51,17 +52,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file")
     p.add_argument("--connect-timeout", type=float, default=30.0, metavar="S",
                    help="wait this long for a physics [s] (default 30)")
+    p.add_argument("--link-timeout", type=argtypes.link_timeout, default=300.0, metavar="S",
+                   help=argtypes.LINK_TIMEOUT_HELP)
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    options = FirmwareOptions(
+def options_from(args: argparse.Namespace) -> FirmwareOptions:
+    """The FirmwareOptions of parsed command-line arguments."""
+    return FirmwareOptions(
         instance=args.instance, physics=args.physics, link=args.link, params_file=args.params,
         outs=tuple(args.out), host=args.host, default_links=not args.no_default_links,
         log_dir=args.log, dataflash_dir=args.dataflash_dir, signing_key_file=args.signing_key,
-        connect_timeout_s=args.connect_timeout,
+        connect_timeout_s=args.connect_timeout, link_timeout_s=args.link_timeout,
     )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    options = options_from(build_parser().parse_args(argv))
     try:
         return run_firmware(options)
     except (ParamError, ValueError, OSError) as exc:

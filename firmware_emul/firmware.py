@@ -413,9 +413,10 @@ class Firmware:
         """One exchange: feed the chips, run every task due by the frame's time, answer with
         the motor commands."""
         if frame.t_us <= self.now_us:
-            # The firmware's clock ran on while the physics was silent (idle): a frame from
-            # before that time is answered with the current outputs until the physics has
-            # caught up, never fed (the chips' and tasks' time cannot go back).
+            # A frame from before the firmware's clock: only after an in-process caller ran
+            # the clock on with idle() (the firmware process never does: its clock is the
+            # physics' frames). Answered with the current outputs, never fed (the chips' and
+            # tasks' time cannot go back).
             self.stale_frames += 1
             return ActuatorFrame(frame.frame, self.motors, self.arming.armed)
         self.last_sensor_us = frame.t_us
@@ -429,8 +430,9 @@ class Firmware:
         return ActuatorFrame(frame.frame, self.motors, self.arming.armed)
 
     def idle(self, now_us: int) -> None:
-        """Advance the firmware's own clock with no sensor frame (the physics is silent):
-        the tasks run on stale data and the sensor-link failsafe can act."""
+        """Advance the firmware's own clock with no sensor frame (in-process callers: a test,
+        a harness without a physics): the tasks run on stale data and the sensor-link
+        failsafe can act. The firmware process never calls it: its clock is the frames."""
         if now_us > self.board.clock.now_us():
             self.board.scheduler.run_until(now_us)
 

@@ -3,8 +3,10 @@ and to ground stations over MAVLink.
 
 Main loop: receive a sensor frame, run the firmware on it, send the motor commands back (the
 physics can integrate the next frame at once), then serve MAVLink at the firmware's simulated
-time. When the physics is silent the firmware's own clock goes on with the wall clock, so its
-sensor-link failsafe lands and disarms and MAVLink stays up; the loss is reported by name.
+time. The firmware's clock is the physics' frames and nothing else: when the physics is
+silent (paused in a debugger, swapped out, slow) the flight is paused too, while MAVLink
+goes on being served at the paused time; the silence is reported once, and only a silence
+longer than the link timeout ends the process.
 """
 
 from __future__ import annotations
@@ -27,21 +29,25 @@ from firmware_emul.vehicle.param_defs import default_store
 from sitl.compiled import build_mode
 from sitl.link.codec import Hello, LinkError, PeerBye, hello_problem
 from sitl.link.shm import ShmFirmwareLink, segment_path
-from sitl.link.udp import Address, UdpFirmwareLink, link_address
+from sitl.link.udp import (
+    DEFAULT_SILENCE_TIMEOUT_S,
+    Address,
+    UdpFirmwareLink,
+    describe_timeout,
+    link_address,
+)
+from sitl.samples import SensorFrame
 
 #: The physics link transports: UDP (any host) or shared memory (the same machine).
 LINKS = ("udp", "shm")
 
 EXIT_OK = 0  #: the physics ended the run (BYE)
 EXIT_CONNECT = 3  #: no physics answered, or the run was refused
-EXIT_PHYSICS_LOST = 5  #: the physics stayed silent for the give-up time
+EXIT_PHYSICS_LOST = 5  #: the physics stayed silent for the link timeout
 EXIT_INTERRUPTED = 130  #: Ctrl-C or SIGTERM
 
-#: Physics silence [s, wall] after which the firmware's clock runs on its own, so its
-#: sensor-link failsafe can act. The trajectory of a run depends on the firmware never idling,
-#: so this is the silence at which the physics is reported lost, far above any pause of a
-#: busy machine (and it bounds --speedup from below: 2 ms of simulated time per second).
-IDLE_AFTER_S = 1.0
+#: How often the loop serves MAVLink while no sensor frame comes [s, wall].
+MAVLINK_POLL_S = 0.02
 
 
 @dataclass(frozen=True)
@@ -63,8 +69,9 @@ class FirmwareOptions:
         signing_key_file: a MAVLink 2 signing key file (signing.py: the key, and the signing
             timestamp the firmware stores in it and restores at start).
         connect_timeout_s: how long to wait for a physics to answer [s, wall].
-        silence_report_s: physics silence after which it is reported [s, wall].
-        give_up_s: physics silence after which the process exits [s, wall].
+        silence_report_s: physics silence after which it is reported (once) [s, wall].
+        link_timeout_s: physics silence after which the process exits [s, wall]; None waits
+            for ever (a paused physics only pauses the flight).
     """
 
     instance: int = 0
@@ -79,7 +86,7 @@ class FirmwareOptions:
     signing_key_file: str | None = None
     connect_timeout_s: float = 30.0
     silence_report_s: float = 1.0
-    give_up_s: float = 30.0
+    link_timeout_s: float | None = DEFAULT_SILENCE_TIMEOUT_S
 
 
 def _interrupt(signum, frame) -> None:
@@ -155,8 +162,13 @@ def console_printer(err: TextIO) -> Callable[[int, str], None]:
 
 
 def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
-                 err: TextIO | None = None) -> int:
-    """Run the firmware process; return its exit code (see the EXIT_ constants)."""
+                 err: TextIO | None = None,
+                 on_frame: Callable[[Firmware, SensorFrame], None] | None = None) -> int:
+    """Run the firmware process; return its exit code (see the EXIT_ constants).
+
+    ``on_frame(firmware, frame)``, if given, is called with each new sensor frame before the
+    firmware handles it (a test's commands at fixed frames: a deterministic flight without a
+    GCS, tests/scripted_firmware.py)."""
     out = out or sys.stdout
     err = err or sys.stderr
     signal.signal(signal.SIGTERM, _interrupt)
@@ -186,7 +198,7 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
                                logs=firmware.logger)
         server.observe_statustexts(console_printer(err))
         print(ready_line(firmware.sysid, server.links), file=out, flush=True)
-        return _serve(firmware, link, server, options, err)
+        return _serve(firmware, link, server, options, err, on_frame)
     except KeyboardInterrupt:
         reason = "firmware interrupted"
         return EXIT_INTERRUPTED
@@ -198,36 +210,42 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
 
 
 def _serve(firmware: Firmware, link: UdpFirmwareLink | ShmFirmwareLink, server: MavlinkServer,
-           options: FirmwareOptions, err: TextIO) -> int:
-    poll_s = 0.02
+           options: FirmwareOptions, err: TextIO,
+           on_frame: Callable[[Firmware, SensorFrame], None] | None) -> int:
+    """Answer every sensor frame and serve MAVLink after each one, and every MAVLINK_POLL_S
+    while none comes (at the same simulated time: the flight waits for the physics)."""
     silent_since: float | None = None
     reported = False
+    timeout = options.link_timeout_s
+    answered = 0  # the newest frame answered
     while True:
         try:
-            frame = link.recv_sensors(poll_s)
+            frame = link.recv_sensors(MAVLINK_POLL_S)
         except PeerBye as bye:
             print(f"firmware-emul: {bye}", file=err)
             return EXIT_OK
         if frame is not None:
+            if on_frame is not None:
+                on_frame(firmware, frame)
             link.send_actuators(firmware.handle(frame))
+            answered = frame.frame
             if reported:
-                print("firmware-emul: physics back", file=err)
+                print(f"firmware-emul: physics back at frame {answered}; the flight goes on",
+                      file=err)
             silent_since, reported = None, False
         else:
             now = time.monotonic()
             if silent_since is None:
-                silent_since = now - poll_s
+                silent_since = now - MAVLINK_POLL_S
             silence = now - silent_since
-            if silence >= IDLE_AFTER_S:
-                # The physics stopped: the firmware's own clock runs on the wall clock.
-                firmware.idle(firmware.now_us + round(poll_s * 1e6))
             if silence >= options.silence_report_s and not reported:
-                print(f"firmware-emul: physics at {physics_name(link)} silent "
-                      f"for {options.silence_report_s} s after frame "
-                      f"{link.stats.received}; sensor failsafe will land and disarm", file=err)
+                print(f"firmware-emul: physics at {physics_name(link)} silent for "
+                      f"{options.silence_report_s} s after frame {answered}; the "
+                      f"flight is paused until it answers (link timeout "
+                      f"{describe_timeout(timeout)})", file=err)
                 reported = True
-            if silence >= options.give_up_s:
-                print(f"firmware-emul: physics silent for {options.give_up_s} s; stopping",
-                      file=err)
+            if timeout is not None and silence >= timeout:
+                print(f"firmware-emul: physics at {physics_name(link)} silent for {timeout} s "
+                      "(the link timeout); stopping", file=err)
                 return EXIT_PHYSICS_LOST
         server.update(firmware.now_us)

@@ -31,6 +31,19 @@ def duration(text: str) -> float:
     return value
 
 
+def link_timeout(text: str) -> float | None:
+    """A number of seconds >= 0; 0 means no timeout (None: wait for ever)."""
+    value = _number(text)
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds >= 0 "
+                                         "(0: wait for ever)")
+    return None if value == 0.0 else value
+
+
+LINK_TIMEOUT_HELP = ("give up when the other process is silent this long [s wall] (default "
+                     "300; 0: wait for ever); a paused process only pauses the flight")
+
+
 def speedup(text: str) -> float | None:
     """A positive number, or ``max`` (None: as fast as the machine allows)."""
     if text == "max":

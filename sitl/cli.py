@@ -84,8 +84,6 @@ def build_parser() -> argparse.ArgumentParser:
     add_link_options(ph)
     ph.add_argument("--bind", type=argtypes.address, metavar="HOST:PORT",
                     help="UDP link address (default 127.0.0.1:9002 + 10 N)")
-    ph.add_argument("--silence-timeout", type=argtypes.duration, default=1.0, metavar="S",
-                    help="stop when the firmware is silent this long [s wall] (default 1)")
     return parser
 
 
@@ -189,6 +187,8 @@ def add_link_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pipeline", action="store_true",
                    help="pipelined lockstep: the physics integrates the next interval while "
                    "the firmware computes (each motor command acts one exchange, 2 ms, later)")
+    p.add_argument("--link-timeout", type=argtypes.link_timeout, default=300.0, metavar="S",
+                   help=argtypes.LINK_TIMEOUT_HELP)
 
 
 def _gps_outage(text: str) -> tuple[float, float]:
@@ -252,13 +252,13 @@ def _physics(args: argparse.Namespace) -> int:
             raise UsageError("--bind is an address of the UDP link, not of --link shm")
         try:
             link = ShmPhysicsLink(segment_path(args.instance),
-                                  silence_timeout_s=args.silence_timeout)
+                                  silence_timeout_s=args.link_timeout)
         except LinkError as exc:
             raise UsageError(str(exc)) from None
     else:
         bind = args.bind or link_address(args.instance)
         try:
-            link = UdpPhysicsLink(bind, silence_timeout_s=args.silence_timeout)
+            link = UdpPhysicsLink(bind, silence_timeout_s=args.link_timeout)
         except OSError as exc:
             raise UsageError(f"cannot bind the link at {bind[0]}:{bind[1]}: "
                              f"{exc.strerror}") from None
@@ -304,7 +304,7 @@ def _vehicle(argv: Sequence[str]) -> int:
             firmware_args += pair
         else:
             physics_args += pair
-        if key in ("--log", "--link"):
+        if key in ("--log", "--link", "--link-timeout"):
             firmware_args += pair
     return run(physics_args, firmware_args)
 

@@ -14,6 +14,8 @@ from sitl import argtypes
     (argtypes.speedup, "max", None), (argtypes.speedup, "10", 10.0),
     (argtypes.instance, "0", 0), (argtypes.instance, "254", 254), (argtypes.seed, "7", 7),
     (argtypes.address, "127.0.0.1:9002", ("127.0.0.1", 9002)),
+    (argtypes.link_timeout, "300", 300.0), (argtypes.link_timeout, "0.5", 0.5),
+    (argtypes.link_timeout, "0", None),
 ])
 def test_accepted(fn, text, value):
     assert fn(text) == value
@@ -30,6 +32,8 @@ def test_accepted(fn, text, value):
     (argtypes.seed, "-3", "'-3' is not a seed"),
     (argtypes.address, "localhost", "'localhost' is not HOST:PORT"),
     (argtypes.address, "h:70000", "'h:70000' is not HOST:PORT"),
+    (argtypes.link_timeout, "-1", r"'-1' is not a number of seconds >= 0 \(0: wait for ever\)"),
+    (argtypes.link_timeout, "inf", "'inf' is not a number of seconds >= 0"),
 ])
 def test_refused_with_the_value_named(fn, text, message):
     with pytest.raises(argparse.ArgumentTypeError, match=message):

@@ -162,8 +162,9 @@ def test_lockstep_flight_is_byte_identical_across_transports_and_speedups(tmp_pa
 
 
 def test_sensor_link_loss_lands_then_disarms():
-    """The physics stops sending: the firmware's own clock runs on (idle), the sensor-link
-    failsafe switches to LAND and then disarms."""
+    """The firmware's clock run on without frames (idle, in-process): the sensor-link
+    failsafe switches to LAND and then disarms. (The firmware process never does this: a
+    silent physics pauses its flight, tests/test_pauses.py.)"""
     from firmware_emul.sim import InProcessSim
 
     sim = InProcessSim()

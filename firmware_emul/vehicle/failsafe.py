@@ -365,10 +365,12 @@ class SensorFailsafeConfig:
 
 
 class SensorLinkFailsafe:
-    """Sensor-link monitor: the firmware's own clock keeps running when the physics stops
-    sending frames. Triggers LAND after FS_SENS_TIMEOUT without a frame, then a forced disarm
-    FS_SENS_DISARM later; clears when frames arrive again. Before the first frame it stays
-    quiet (nothing to lose yet)."""
+    """Sensor-link monitor: triggers LAND after FS_SENS_TIMEOUT of firmware time without a
+    frame, then a forced disarm FS_SENS_DISARM later; clears when frames arrive again. Before
+    the first frame it stays quiet (nothing to lose yet). Only a caller that runs the
+    firmware's clock on without frames (``Firmware.idle``, in-process) can trip it: in the
+    firmware process the clock is the physics' frames, so a silent physics pauses the flight
+    instead (docs/link-protocol.md section 5)."""
 
     def __init__(self, config: SensorFailsafeConfig | None = None) -> None:
         self._config = config if config is not None else SensorFailsafeConfig()

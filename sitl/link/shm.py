@@ -26,10 +26,12 @@ counted in ``dropped["overrun"]``.
 Waiting is spin-then-sleep (sitl/link/waiting.py): poll the mailbox for ``spin_s`` of wall time
 (yielding the core between polls) when the last wait was that short, then sleep in steps
 growing from 20 us to 1 ms, so an idle or paced peer costs little.
-There is no loss, hence no re-send; a peer that dies is found by its silence (PeerSilent on
-the physics side after ``silence_timeout_s``, ``recv_sensors`` returning None on the firmware
-side), a BYE ends the run, another protocol version is refused in the handshake with a BYE
-written in that version, as over UDP.
+There is no loss, hence no re-send; a peer that is paused pauses the flight; one that dies
+is found by the launcher (its process ended), or by its silence after the link timeout
+(PeerSilent on the physics side after ``silence_timeout_s``, 300 s by default, None never;
+``recv_sensors`` returning None on the firmware side); a silence of more than a second is
+logged once. A BYE ends the run; another protocol version is refused in the handshake with a
+BYE written in that version, as over UDP.
 
 Stale segments: a segment whose file no process holds locked is left over from a run that
 crashed; the physics replaces it with a fresh file (a new inode, so a process still mapping
@@ -70,7 +72,11 @@ from sitl.link.udp import (
     DEFAULT_RETRY_INTERVAL_S,
     DEFAULT_SILENCE_TIMEOUT_S,
     LOG_FIRST_PER_KIND,
+    PAUSE_REPORT_S,
     LinkStats,
+    check_timeout,
+    report_pause,
+    report_resume,
 )
 from sitl.link.waiting import DEFAULT_SPIN_S, SpinPolicy
 from sitl.samples import ActuatorFrame, SensorFrame
@@ -230,11 +236,11 @@ class _ShmEndpoint:
 
     role = "?"
 
-    def __init__(self, path: Path, retry_interval_s: float, silence_timeout_s: float,
+    def __init__(self, path: Path, retry_interval_s: float, silence_timeout_s: float | None,
                  spin_s: float, log: logging.Logger | None) -> None:
         self.path = Path(path)
         self.retry_interval_s = _check_seconds("retry_interval_s", retry_interval_s)
-        self.silence_timeout_s = _check_seconds("silence_timeout_s", silence_timeout_s)
+        self.silence_timeout_s = check_timeout("silence_timeout_s", silence_timeout_s)
         self.spin = SpinPolicy(spin_s)
         self.log = log if log is not None else logging.getLogger("sitl.link")
         self.stats = LinkStats()
@@ -359,8 +365,8 @@ class ShmPhysicsLink(_ShmEndpoint):
     Args:
         path: the segment file; default ``/dev/shm/hornet-link-0`` (see segment_path).
         retry_interval_s: polling interval while waiting for a CONNECT [s, wall].
-        silence_timeout_s: wall time without the answer to a frame (or the HELLO_ACK) after
-            which the firmware is reported silent [s].
+        silence_timeout_s: the link timeout: wall time without the answer to a frame (or the
+            HELLO_ACK) after which the firmware is reported silent [s]; None waits for ever.
         spin_s: wall time a wait polls before it sleeps [s] (0: sleep at once).
         log: logger for dropped messages (default ``sitl.link``).
 
@@ -371,7 +377,7 @@ class ShmPhysicsLink(_ShmEndpoint):
 
     def __init__(self, path: str | Path | None = None, *,
                  retry_interval_s: float = DEFAULT_RETRY_INTERVAL_S,
-                 silence_timeout_s: float = DEFAULT_SILENCE_TIMEOUT_S,
+                 silence_timeout_s: float | None = DEFAULT_SILENCE_TIMEOUT_S,
                  spin_s: float = DEFAULT_SPIN_S, log: logging.Logger | None = None) -> None:
         super().__init__(Path(path) if path is not None else segment_path(0),
                          retry_interval_s, silence_timeout_s, spin_s, log)
@@ -405,25 +411,27 @@ class ShmPhysicsLink(_ShmEndpoint):
         self.hello = hello
         start = time.monotonic()
         deadline = None if timeout_s is None else start + timeout_s
+        connecting = False  # a CONNECT was taken: waiting for the HELLO_ACK until ack_deadline
         ack_deadline: float | None = None
         while True:
-            got = self._receive(deadline if ack_deadline is None else ack_deadline)
+            got = self._receive(ack_deadline if connecting else deadline)
             if got is None:
-                if ack_deadline is None:
+                if not connecting:
                     raise PeerSilent(f"no firmware connected to {self.where} within "
                                      f"{timeout_s} s")
                 raise PeerSilent(f"{self.describe_peer()} silent for "
                                  f"{self.silence_timeout_s} s during the handshake")
             _, message = got
             if isinstance(message, Connect):
-                if ack_deadline is None:
+                if not connecting:
                     self.peer_name = message.name
-                    self.peer_known = True
-                    ack_deadline = time.monotonic() + self.silence_timeout_s
+                    self.peer_known = connecting = True
+                    if self.silence_timeout_s is not None:
+                        ack_deadline = time.monotonic() + self.silence_timeout_s
                     self._send(codec.encode_hello(hello))
                 else:
                     self.stats.late += 1
-            elif ack_deadline is None:
+            elif not connecting:
                 self._drop("unexpected", f"{type(message).__name__} before a CONNECT")
             elif isinstance(message, HelloAck):
                 if not message.accepted:
@@ -452,21 +460,34 @@ class ShmPhysicsLink(_ShmEndpoint):
     def receive_answer(self) -> ActuatorFrame:
         """The firmware's answer to the frame sent last.
 
-        Raises PeerSilent("firmware 'NAME' at shm PATH silent for 1.0 s at frame N") when
-        no answer comes within the silence timeout of the send, PeerBye if it says bye."""
+        Raises PeerSilent("firmware 'NAME' at shm PATH silent for 300.0 s at frame N") when
+        no answer comes within the link timeout of the send (never when it is None),
+        PeerBye if it says bye."""
         number = self._pending
         if number is None:
             raise LinkError("physics link: receive_answer() without a frame sent")
-        silent_at = self._pending_since + self.silence_timeout_s
+        timeout = self.silence_timeout_s
+        start = self._pending_since
+        silent_at = None if timeout is None else start + timeout
+        report_at: float | None = start + PAUSE_REPORT_S  # None: the silence was reported
         while True:
-            got = self._receive(silent_at)
+            until = silent_at
+            if report_at is not None and (until is None or report_at < until):
+                until = report_at
+            got = self._receive(until)
             if got is None:
+                if report_at is not None and (silent_at is None or report_at < silent_at):
+                    report_pause(self.log, self.describe_peer(), number, timeout)
+                    report_at = None
+                    continue
                 raise PeerSilent(f"{self.describe_peer()} silent for "
                                  f"{self.silence_timeout_s} s at frame {number}")
             _, message = got
             if isinstance(message, ActuatorFrame):
                 if message.frame == number:
                     self._pending = None
+                    if report_at is None:
+                        report_resume(self.log, self.describe_peer(), number, start)
                     return message
                 if message.frame < number:
                     self.stats.late += 1
@@ -513,7 +534,7 @@ class ShmFirmwareLink(_ShmEndpoint):
             firmware's lock is the file next to it with the suffix ``.firmware``.
         name: how the physics names this firmware in reports.
         retry_interval_s: interval at which a missing or stale segment is looked for again [s].
-        silence_timeout_s: default wait of recv_sensors and serve [s].
+        silence_timeout_s: default wait of recv_sensors and serve [s] (None: for ever).
         spin_s: wall time a wait polls before it sleeps [s] (0: sleep at once).
         log: logger for dropped messages (default ``sitl.link``).
     """
@@ -522,7 +543,7 @@ class ShmFirmwareLink(_ShmEndpoint):
 
     def __init__(self, path: str | Path | None = None, *, name: str = "firmware-emul",
                  retry_interval_s: float = DEFAULT_RETRY_INTERVAL_S,
-                 silence_timeout_s: float = DEFAULT_SILENCE_TIMEOUT_S,
+                 silence_timeout_s: float | None = DEFAULT_SILENCE_TIMEOUT_S,
                  spin_s: float = DEFAULT_SPIN_S, log: logging.Logger | None = None) -> None:
         super().__init__(Path(path) if path is not None else segment_path(0),
                          retry_interval_s, silence_timeout_s, spin_s, log)
@@ -615,12 +636,12 @@ class ShmFirmwareLink(_ShmEndpoint):
 
     def recv_sensors(self, timeout_s: float | None = None) -> SensorFrame | None:
         """The next new sensor frame, or None if the physics stays silent for timeout_s
-        [s, wall] (default: the silence timeout) so the firmware can run its failsafe.
+        [s, wall] (default: the silence timeout; None with no timeout waits for ever).
         Raises PeerBye when the physics says bye."""
         if self.hello is None:
             raise LinkError("firmware link: recv_sensors() before connect()")
         wait = self.silence_timeout_s if timeout_s is None else timeout_s
-        deadline = time.monotonic() + wait
+        deadline = None if wait is None else time.monotonic() + wait
         while True:
             got = self._receive(deadline)
             if got is None:

@@ -4,7 +4,8 @@ The physics binds the link port of its instance, 127.0.0.1:9002 + 10 N, and wait
 connects to it: CONNECT (firmware, re-sent every retry interval until answered) -> HELLO
 (physics: the run parameters) -> HELLO_ACK (firmware: accepted, or refused with a reason).
 Then the lockstep: the physics sends SENSORS frame n and waits for the ACTUATORS that answers
-frame n; nothing else advances the physics.
+frame n; nothing else advances the physics, so a peer that is paused or slow pauses the
+flight and changes nothing in it.
 
 Faults (``docs/link-protocol.md`` has the rules in full):
 - no answer within the retry interval (20 ms wall): the physics re-sends the same SENSORS
@@ -14,8 +15,9 @@ Faults (``docs/link-protocol.md`` has the rules in full):
 - a malformed datagram (bad magic, size, CRC, type) is dropped, counted in ``dropped`` by
   reason and logged; a message of another protocol version is answered with a BYE, in the
   sender's version, that gives the reason.
-- no answer for ``silence_timeout_s`` (1 s wall): PeerSilent naming the peer (physics side);
-  on the firmware side ``recv_sensors`` returns None, so the firmware runs its failsafe.
+- no answer for ``silence_timeout_s`` (the link timeout, default 300 s wall; None waits for
+  ever): PeerSilent naming the peer (physics side); on the firmware side ``recv_sensors``
+  returns None after the wait it is given.
 Wall-clock time sets only these timeouts, never a result.
 """
 
@@ -54,8 +56,13 @@ Address = tuple[str, int]
 BASE_PORT = 9002  #: link port of instance 0
 PORT_STRIDE = 10  #: instance N uses BASE_PORT + PORT_STRIDE * N
 DEFAULT_RETRY_INTERVAL_S = 0.02
-DEFAULT_SILENCE_TIMEOUT_S = 1.0
+#: The link timeout: silence of the peer [s, wall] after which it is given up (long enough
+#: for a debugger breakpoint; None waits for ever). A peer that dies is found at once by the
+#: launcher (its process ended) or by its BYE, not by this.
+DEFAULT_SILENCE_TIMEOUT_S: float | None = 300.0
 LOG_FIRST_PER_KIND = 5  #: drops logged at WARNING per reason; later ones at DEBUG
+#: Silence of the peer [s, wall] after which a link end logs (once) that the flight waits.
+PAUSE_REPORT_S = 1.0
 _MAX_DATAGRAM = 65536
 
 
@@ -97,6 +104,21 @@ def _check_interval(name: str, value: float) -> float:
     return float(value)
 
 
+def check_timeout(name: str, value: float | None) -> float | None:
+    """``value`` as a timeout [s]: a finite number > 0, or None (wait for ever)."""
+    return None if value is None else _check_interval(name, value)
+
+
+def describe_timeout(value: float | None) -> str:
+    """A timeout as messages give it: ``300.0 s`` or ``ever`` (None)."""
+    return "ever" if value is None else f"{value} s"
+
+
+def _later(now: float, seconds: float | None) -> float | None:
+    """The monotonic deadline ``seconds`` after ``now`` (None: none)."""
+    return None if seconds is None else now + seconds
+
+
 def _bound_socket(bind: Address, role: str) -> socket.socket:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
@@ -112,11 +134,12 @@ class _Endpoint:
     drop/log/answer-another-version rules."""
 
     def __init__(self, sock: socket.socket, role: str, retry_interval_s: float,
-                 silence_timeout_s: float, spin_s: float, log: logging.Logger | None) -> None:
+                 silence_timeout_s: float | None, spin_s: float,
+                 log: logging.Logger | None) -> None:
         self.sock = sock
         self.role = role
         self.retry_interval_s = _check_interval("retry_interval_s", retry_interval_s)
-        self.silence_timeout_s = _check_interval("silence_timeout_s", silence_timeout_s)
+        self.silence_timeout_s = check_timeout("silence_timeout_s", silence_timeout_s)
         self.log = log if log is not None else logging.getLogger("sitl.link")
         self.stats = LinkStats()
         self.spin = SpinPolicy(spin_s)
@@ -195,6 +218,19 @@ class _Endpoint:
         self.sock.close()
 
 
+def report_pause(log: logging.Logger, peer: str, frame: int, timeout_s: float | None) -> None:
+    """Log that the firmware has not answered frame ``frame`` for PAUSE_REPORT_S."""
+    log.warning("physics link: %s silent for %.1f s at frame %d; the flight is paused until "
+                "it answers (link timeout %s)", peer, PAUSE_REPORT_S, frame,
+                describe_timeout(timeout_s))
+
+
+def report_resume(log: logging.Logger, peer: str, frame: int, sent_at: float) -> None:
+    """Log that the firmware answered frame ``frame`` after a reported silence."""
+    log.warning("physics link: %s answered frame %d after %.1f s; the flight goes on", peer,
+                frame, time.monotonic() - sent_at)
+
+
 def _fmt(addr: Address | None) -> str:
     return "?" if addr is None else f"{addr[0]}:{addr[1]}"
 
@@ -207,8 +243,8 @@ class UdpPhysicsLink(_Endpoint):
         bind: local address; default 127.0.0.1:9002 (instance 0, see link_address). Port 0
             binds an ephemeral port (tests); read it back from ``address``.
         retry_interval_s: wall time without an answer after which a frame is re-sent [s].
-        silence_timeout_s: wall time without the answer to a frame (or the HELLO_ACK) after
-            which the firmware is reported silent [s].
+        silence_timeout_s: the link timeout: wall time without the answer to a frame (or the
+            HELLO_ACK) after which the firmware is reported silent [s]; None waits for ever.
         spin_s: wall time a wait polls the socket before it sleeps [s] (0: sleep at once;
             see sitl/link/waiting.py).
         log: logger for dropped datagrams (default ``sitl.link``).
@@ -217,7 +253,7 @@ class UdpPhysicsLink(_Endpoint):
 
     def __init__(self, bind: Address | None = None, *,
                  retry_interval_s: float = DEFAULT_RETRY_INTERVAL_S,
-                 silence_timeout_s: float = DEFAULT_SILENCE_TIMEOUT_S,
+                 silence_timeout_s: float | None = DEFAULT_SILENCE_TIMEOUT_S,
                  spin_s: float = DEFAULT_SPIN_S, log: logging.Logger | None = None,
                  sock: socket.socket | None = None) -> None:
         if sock is None:
@@ -250,19 +286,21 @@ class UdpPhysicsLink(_Endpoint):
         start = time.monotonic()
         deadline = None if timeout_s is None else start + timeout_s
         peer: Address | None = None
-        ack_deadline = 0.0
+        ack_deadline: float | None = None
         while True:
             if peer is None:
                 until = deadline
             else:
-                until = min(time.monotonic() + self.retry_interval_s, ack_deadline)
+                until = time.monotonic() + self.retry_interval_s
+                if ack_deadline is not None and ack_deadline < until:
+                    until = ack_deadline
             got = self._receive(until)
             now = time.monotonic()
             if got is None:
                 if peer is None:
                     raise PeerSilent(f"no firmware connected to {_fmt(self.address)} "
                                      f"within {timeout_s} s")
-                if now >= ack_deadline:
+                if ack_deadline is not None and now >= ack_deadline:
                     raise PeerSilent(f"{self.describe_peer()} silent for "
                                      f"{self.silence_timeout_s} s during the handshake")
                 self._send(resend, peer)
@@ -273,7 +311,7 @@ class UdpPhysicsLink(_Endpoint):
                 if peer is None:
                     peer = self.peer_addr = addr
                     self.peer_name = message.name
-                    ack_deadline = now + self.silence_timeout_s
+                    ack_deadline = _later(now, self.silence_timeout_s)
                     self._send(data, addr)
                 elif addr == peer:
                     self.stats.late += 1  # a CONNECT re-sent before our HELLO arrived
@@ -317,29 +355,35 @@ class UdpPhysicsLink(_Endpoint):
         """The firmware's answer to the frame sent last (the second half of ``handle``).
 
         Re-sends the frame every retry interval; raises PeerSilent("firmware 'NAME' at ADDR
-        silent for 1.0 s at frame N") after the silence timeout since the send, PeerBye if
-        the firmware says bye."""
+        silent for 300.0 s at frame N") after the link timeout since the send (never when it
+        is None), PeerBye if the firmware says bye."""
         frame = self._pending
         peer = self.peer_addr
         if frame is None or peer is None:
             raise LinkError("physics link: receive_answer() without a frame sent")
         number = frame.frame
         start = self._pending_since
-        silent_at = start + self.silence_timeout_s
-        retry_at = start + self.retry_interval_s
+        silent_at = _later(start, self.silence_timeout_s)
+        wait = self.retry_interval_s
+        retry_at = start + wait
         resend: bytes | None = None
+        paused = False  # the silence has been reported
         while True:
-            got = self._receive(min(silent_at, retry_at))
+            got = self._receive(retry_at if silent_at is None else min(silent_at, retry_at))
             if got is None:
                 now = time.monotonic()
-                if now >= silent_at:
+                if silent_at is not None and now >= silent_at:
                     raise PeerSilent(f"{self.describe_peer()} silent for "
                                      f"{self.silence_timeout_s} s at frame {number}")
+                if not paused and now - start >= PAUSE_REPORT_S:
+                    report_pause(self.log, self.describe_peer(), number,
+                                 self.silence_timeout_s)
+                    paused = True
                 if resend is None:
                     resend = codec.encode_sensors(frame, FLAG_RESEND)
                 self._send(resend, peer)
                 self.stats.resends += 1
-                retry_at = now + self.retry_interval_s
+                retry_at = now + wait
                 continue
             addr, _, message = got
             if addr != peer:
@@ -347,6 +391,8 @@ class UdpPhysicsLink(_Endpoint):
             elif isinstance(message, ActuatorFrame):
                 if message.frame == number:
                     self._pending = None
+                    if paused:
+                        report_resume(self.log, self.describe_peer(), number, start)
                     return message
                 if message.frame < number:
                     self.stats.late += 1
@@ -393,7 +439,7 @@ class UdpFirmwareLink(_Endpoint):
         name: how the physics names this firmware in reports.
         bind: local address (default an ephemeral port on 127.0.0.1).
         retry_interval_s: interval of CONNECT re-sends while the physics does not answer [s].
-        silence_timeout_s: default wait of recv_sensors and serve [s].
+        silence_timeout_s: default wait of recv_sensors and serve [s] (None: for ever).
         spin_s: wall time a wait polls the socket before it sleeps [s] (0: sleep at once;
             see sitl/link/waiting.py).
         log: logger for dropped datagrams (default ``sitl.link``).
@@ -403,7 +449,7 @@ class UdpFirmwareLink(_Endpoint):
     def __init__(self, physics: Address | None = None, *, name: str = "firmware-emul",
                  bind: Address = ("127.0.0.1", 0),
                  retry_interval_s: float = DEFAULT_RETRY_INTERVAL_S,
-                 silence_timeout_s: float = DEFAULT_SILENCE_TIMEOUT_S,
+                 silence_timeout_s: float | None = DEFAULT_SILENCE_TIMEOUT_S,
                  spin_s: float = DEFAULT_SPIN_S, log: logging.Logger | None = None,
                  sock: socket.socket | None = None) -> None:
         if sock is None:
@@ -469,14 +515,14 @@ class UdpFirmwareLink(_Endpoint):
 
     def recv_sensors(self, timeout_s: float | None = None) -> SensorFrame | None:
         """The next new sensor frame, or None if the physics stays silent for timeout_s
-        [s, wall] (default: the silence timeout) so the firmware can run its failsafe.
+        [s, wall] (default: the silence timeout; None with no timeout waits for ever).
 
         A frame already answered is answered again from the cache (never handled twice);
         a re-sent HELLO is acknowledged again. Raises PeerBye when the physics says bye."""
         if self.hello is None:
             raise LinkError("firmware link: recv_sensors() before connect()")
         wait = self.silence_timeout_s if timeout_s is None else timeout_s
-        deadline = time.monotonic() + wait
+        deadline = _later(time.monotonic(), wait)
         physics = self.physics
         while True:
             got = self._receive(deadline)
