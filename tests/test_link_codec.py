@@ -348,5 +348,6 @@ def test_the_link_pulls_in_nothing_of_the_physics() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == str(["sitl", "sitl.compiled", "sitl.link", "sitl.link.codec",
-                               "sitl.link.inprocess", "sitl.link.serving", "sitl.link.shm",
-                               "sitl.link.udp", "sitl.link.waiting", "sitl.samples"])
+                               "sitl.link.inprocess", "sitl.link.resend", "sitl.link.serving",
+                               "sitl.link.shm", "sitl.link.udp", "sitl.link.waiting",
+                               "sitl.samples"])

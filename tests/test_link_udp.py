@@ -196,7 +196,7 @@ def test_a_lost_answer_is_answered_again_from_the_cache_not_handled_twice() -> N
 def test_a_slow_answer_gives_late_duplicates_dropped_and_counted() -> None:
     firmware = CountingFirmware(delay_at={3: 0.1})
     rows, physics, fw_link, _ = udp_run(0.1, firmware, retry_interval_s=0.02)
-    assert physics.stats.resends >= 1  # 0.1 s of silence at 20 ms retry: several copies
+    assert physics.stats.resends >= 1  # 0.1 s of silence: copies at doubling waits
     assert physics.stats.late >= 1  # the answers to the copies arrived after frame 3
     assert fw_link.stats.late == physics.stats.resends
     assert firmware.handled == list(range(1, 51))

@@ -52,7 +52,9 @@ def _frame(n: int) -> SensorFrame:
 @pytest.mark.parametrize("spin_s", [0.0, DEFAULT_SPIN_S])
 def test_lockstep_over_udp_polling_or_sleeping_gives_the_same_answers(spin_s: float) -> None:
     """Polling changes how an end waits, never what arrives: 200 frames answered in order,
-    nothing re-sent or dropped, whether the ends poll or sleep at once."""
+    nothing lost or dropped, whether the ends poll or sleep at once. (A busy machine may
+    delay an answer past the learnt re-send timeout: such a copy is only early, and the
+    firmware counts it as late instead of handling it.)"""
     from sitl.link.codec import Hello
 
     physics = UdpPhysicsLink(LOOPBACK, spin_s=spin_s)
@@ -76,5 +78,6 @@ def test_lockstep_over_udp_polling_or_sleeping_gives_the_same_answers(spin_s: fl
         firmware.close()
     assert [a.frame for a in answers] == list(range(1, 201))
     assert [a.motors[0] for a in answers] == [0.01 * n for n in range(1, 201)]
-    assert physics.stats.resends == 0 and physics.stats.dropped == {}
+    assert physics.stats.dropped == {} and firmware.stats.dropped == {}
+    assert firmware.stats.late == physics.stats.resends  # every copy arrived, none handled
     assert done and "bye" in done[0]

@@ -8,9 +8,11 @@ frame n; nothing else advances the physics, so a peer that is paused or slow pau
 flight and changes nothing in it.
 
 Faults (``docs/link-protocol.md`` has the rules in full):
-- no answer within the retry interval (20 ms wall): the physics re-sends the same SENSORS
-  (flag RESEND; counted in ``resends``). The firmware answers a frame it has already answered
-  with its cached answer, never by handling the frame again, so a loss changes no result.
+- no answer within the re-send timeout (``ResendTimer``: a few smoothed round trips, at least
+  1 ms, doubled for each re-send of the same frame up to 0.5 s): the physics re-sends the
+  same SENSORS (flag RESEND; counted in ``resends``). The firmware answers a frame it has
+  already answered with its cached answer, never by handling the frame again, so a loss
+  changes no result. Sustained loss (``LossReport``) is logged once, with its rate.
 - an answer to an older frame is a late duplicate: dropped and counted in ``late``.
 - a malformed datagram (bad magic, size, CRC, type) is dropped, counted in ``dropped`` by
   reason and logged; a message of another protocol version is answered with a BYE, in the
@@ -47,6 +49,7 @@ from sitl.link.codec import (
     PeerSilent,
     VersionMismatch,
 )
+from sitl.link.resend import INITIAL_RESEND_S, LossReport, ResendTimer
 from sitl.link.serving import serve_frames
 from sitl.link.waiting import DEFAULT_SPIN_S, SpinPolicy
 from sitl.samples import ActuatorFrame, SensorFrame
@@ -55,7 +58,7 @@ Address = tuple[str, int]
 
 BASE_PORT = 9002  #: link port of instance 0
 PORT_STRIDE = 10  #: instance N uses BASE_PORT + PORT_STRIDE * N
-DEFAULT_RETRY_INTERVAL_S = 0.02
+DEFAULT_RETRY_INTERVAL_S = INITIAL_RESEND_S  #: re-send interval of the handshake [s, wall]
 #: The link timeout: silence of the peer [s, wall] after which it is given up (long enough
 #: for a debugger breakpoint; None waits for ever). A peer that dies is found at once by the
 #: launcher (its process ended) or by its BYE, not by this.
@@ -242,7 +245,9 @@ class UdpPhysicsLink(_Endpoint):
     Args:
         bind: local address; default 127.0.0.1:9002 (instance 0, see link_address). Port 0
             binds an ephemeral port (tests); read it back from ``address``.
-        retry_interval_s: wall time without an answer after which a frame is re-sent [s].
+        retry_interval_s: wall time without an answer after which the HELLO is re-sent, and
+            the first re-send timeout of a frame until round trips are measured [s]
+            (sitl/link/resend.py).
         silence_timeout_s: the link timeout: wall time without the answer to a frame (or the
             HELLO_ACK) after which the firmware is reported silent [s]; None waits for ever.
         spin_s: wall time a wait polls the socket before it sleeps [s] (0: sleep at once;
@@ -262,6 +267,8 @@ class UdpPhysicsLink(_Endpoint):
         self.peer_addr: Address | None = None
         self.peer_name = "firmware"
         self.hello: Hello | None = None
+        self.resend_timer = ResendTimer(self.retry_interval_s)
+        self.loss = LossReport()
         self._pending: SensorFrame | None = None  # the frame sent and not yet answered
         self._pending_since = 0.0
 
@@ -354,9 +361,10 @@ class UdpPhysicsLink(_Endpoint):
     def receive_answer(self) -> ActuatorFrame:
         """The firmware's answer to the frame sent last (the second half of ``handle``).
 
-        Re-sends the frame every retry interval; raises PeerSilent("firmware 'NAME' at ADDR
-        silent for 300.0 s at frame N") after the link timeout since the send (never when it
-        is None), PeerBye if the firmware says bye."""
+        Re-sends the frame after the learnt re-send timeout, then after doubled waits
+        (sitl/link/resend.py); raises PeerSilent("firmware 'NAME' at ADDR silent for 300.0 s
+        at frame N") after the link timeout since the send (never when it is None), PeerBye
+        if the firmware says bye."""
         frame = self._pending
         peer = self.peer_addr
         if frame is None or peer is None:
@@ -364,7 +372,7 @@ class UdpPhysicsLink(_Endpoint):
         number = frame.frame
         start = self._pending_since
         silent_at = _later(start, self.silence_timeout_s)
-        wait = self.retry_interval_s
+        wait = self.resend_timer.timeout_s
         retry_at = start + wait
         resend: bytes | None = None
         paused = False  # the silence has been reported
@@ -383,6 +391,7 @@ class UdpPhysicsLink(_Endpoint):
                     resend = codec.encode_sensors(frame, FLAG_RESEND)
                 self._send(resend, peer)
                 self.stats.resends += 1
+                wait = self.resend_timer.backoff(wait)
                 retry_at = now + wait
                 continue
             addr, _, message = got
@@ -391,11 +400,13 @@ class UdpPhysicsLink(_Endpoint):
             elif isinstance(message, ActuatorFrame):
                 if message.frame == number:
                     self._pending = None
+                    self._answered(resend is not None, start)
                     if paused:
                         report_resume(self.log, self.describe_peer(), number, start)
                     return message
                 if message.frame < number:
                     self.stats.late += 1
+                    self.loss.late_answer()
                 else:
                     self._drop("unexpected", f"answer to frame {message.frame}, which was "
                                f"never sent (waiting for {number})", addr)
@@ -406,6 +417,21 @@ class UdpPhysicsLink(_Endpoint):
                 self.stats.late += 1  # re-sent handshake messages overtaken by the run
             else:
                 self._drop("unexpected", f"{type(message).__name__} at frame {number}", addr)
+
+    def _answered(self, resent: bool, sent_at: float) -> None:
+        """Learn from an answered exchange: its round trip (if it was not re-sent) and the
+        share of lost exchanges, logged once at WARNING when loss is sustained."""
+        if not resent:
+            self.resend_timer.measured(time.monotonic() - sent_at)
+        rate = self.loss.exchange(resent)
+        if rate is not None:
+            timer = self.resend_timer
+            rtt = "not measured" if timer.srtt_s is None else f"{timer.srtt_s * 1e3:.2f} ms"
+            self.log.warning("physics link: sustained loss: %.1f %% of the last %d exchanges "
+                             "with %s lost a datagram (round trip %s, re-send after "
+                             "%.2f ms); the flight is unchanged, only slower",
+                             100.0 * rate, self.loss.window, self.describe_peer(), rtt,
+                             timer.timeout_s * 1e3)
 
     def handle(self, frame: SensorFrame) -> ActuatorFrame:
         """Send the frame and return the firmware's answer to it (Lockstep's controller):
