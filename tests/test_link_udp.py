@@ -196,7 +196,7 @@ def test_a_lost_answer_is_answered_again_from_the_cache_not_handled_twice() -> N
 def test_a_slow_answer_gives_late_duplicates_dropped_and_counted() -> None:
     firmware = CountingFirmware(delay_at={3: 0.1})
     rows, physics, fw_link, _ = udp_run(0.1, firmware, retry_interval_s=0.02)
-    assert physics.stats.resends >= 1  # 0.1 s of silence at 20 ms retry: several copies
+    assert physics.stats.resends >= 1  # 0.1 s of silence: copies at doubling waits
     assert physics.stats.late >= 1  # the answers to the copies arrived after frame 3
     assert fw_link.stats.late == physics.stats.resends
     assert firmware.handled == list(range(1, 51))
@@ -397,6 +397,31 @@ def test_run_physics_paces_to_absolute_deadlines() -> None:
     # whatever the per-exchange work: deadlines are absolute, so no drift accumulates
     assert len(sleeps) == 50
     assert wall[0] - 100.0003 == pytest.approx(0.05, abs=1e-9)
+
+
+def test_run_physics_paces_on_from_a_pause_instead_of_making_it_up() -> None:
+    wall = [100.0]
+    looks = [0]
+
+    def clock() -> float:
+        looks[0] += 1
+        wall[0] += 0.0003 if looks[0] != 10 else 3.0  # a 3 s pause at the 10th look
+        return wall[0]
+
+    sleeps: list[float] = []
+
+    def sleep(seconds: float) -> None:
+        sleeps.append(seconds)
+        wall[0] += seconds
+
+    code = run_physics(CONFIG, InProcessLink(CountingFirmware()), 0.1, speedup=2.0,
+                       clock=clock, sleep=sleep)
+    assert code == EXIT_OK
+    # the exchange of the pause does not sleep and paces on from there, no flat-out
+    # catch-up: the other 49 of the 50 exchanges sleep, and the run takes the pause plus
+    # their 49 x 1 ms (without the new start: 8 sleeps, then flat out)
+    assert len(sleeps) == 49
+    assert wall[0] - 100.0003 == pytest.approx(3.0 + 0.049, abs=5e-4)
 
 
 def test_run_physics_reports_a_silent_firmware_by_name() -> None:
