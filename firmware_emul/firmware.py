@@ -97,6 +97,7 @@ from firmware_emul.vehicle_api import (
     SensorHealth,
     Telemetry,
 )
+from sitl.frames import quat_to_euler
 from sitl.samples import ActuatorFrame, MagSample, SensorFrame, TruthSample
 
 MAV_SEVERITY_CRITICAL = 2
@@ -966,9 +967,7 @@ class Firmware:
             norm = math.sqrt(w * w + x * x + y * y + z * z)
             if not math.isfinite(norm) or abs(norm - 1.0) > 1e-3:
                 return CommandOutcome(Result.DENIED, "Attitude target: quaternion not unit")
-            roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-            pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-            yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            roll, pitch, yaw = quat_to_euler((w, x, y, z))  # NED from the FRD -> NED quaternion
         else:
             att = self.ahrs.estimate()
             roll, pitch, yaw = att.roll, att.pitch, att.yaw
