@@ -120,3 +120,15 @@ def test_compiled_modules_never_sit_beside_the_sources() -> None:
               if p.suffix in (".so", ".pyd")]
     assert beside == []
     assert not compiled.build_dir(ROOT).is_relative_to(ROOT / "sitl")
+
+
+def test_without_a_c_compiler_the_build_says_so_and_the_sources_run(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "sitl").mkdir()
+    shutil.copy(ROOT / "sitl" / "frames.py", tmp_path / "sitl" / "frames.py")
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    assert build(tmp_path, ["sitl.frames"], force=True) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out == ["hornet: no C compiler found: the interpreted sources run (pure Python)"]
+    assert compiled.read_manifest(compiled.build_dir(tmp_path)) is None
