@@ -33,20 +33,27 @@ def measure(path: Path) -> dict[str, float]:
     sim = vehicle.sim
     server = sim.server
     spent = {"exchange": 0.0, "server": 0.0}
-    exchange, update = sim.loop.exchange, server.update
+    loop, update = sim.loop, server.update
     clock = time.perf_counter
 
-    def timed_exchange() -> None:
-        t0 = clock()
-        exchange()
-        spent["exchange"] += clock() - t0
+    class TimedLoop:
+        """The lockstep with its exchanges timed (the compiled Lockstep's methods cannot be
+        replaced on the instance, so the runner is given this in its place)."""
+
+        def __getattr__(self, name: str) -> object:
+            return getattr(loop, name)
+
+        def exchange(self) -> None:
+            t0 = clock()
+            loop.exchange()
+            spent["exchange"] += clock() - t0
 
     def timed_update(now_us: int) -> None:
         t0 = clock()
         update(now_us)
         spent["server"] += clock() - t0
 
-    sim.loop.exchange = timed_exchange
+    sim.loop = TimedLoop()  # type: ignore[assignment]
     server.update = timed_update
     wall0 = clock()
     flight = FlightRunner(scenario, vehicle).run()
