@@ -101,6 +101,9 @@ HOT_MODULES: tuple[str, ...] = (
     "firmware_emul.logger.onboard",
     "firmware_emul.flight",
     "firmware_emul.firmware",
+    "firmware_emul.mavlink.heartbeat",
+    "firmware_emul.mavlink.streams",
+    "firmware_emul.mavlink.server",
 )
 
 #: ``HORNET_PURE=1`` (or any value but empty and 0) runs the interpreted sources.

@@ -256,6 +256,7 @@ class CommandService:
             return _denied(f"Reposition: bad latitude/longitude {lat!r}, {lon!r}")
         if r.frame not in GLOBAL_FRAMES_RELATIVE + GLOBAL_FRAMES_MSL:
             return _denied(f"Reposition: unsupported frame {r.frame}")
+        relative: float | None
         if math.isnan(alt):
             relative = self._server.telemetry().relative_alt_m
             relative = relative if math.isfinite(relative) else None

@@ -140,7 +140,7 @@ class UdpOutLink:
     def send_to(self, peer: Peer, data: bytes) -> None:
         """Send one frame to one peer (an address)."""
         try:
-            self._sock.sendto(data, peer)  # type: ignore[arg-type]
+            self._sock.sendto(data, peer)  # type: ignore[arg-type,call-overload]
         except OSError:
             self.errors += 1
 
