@@ -1,7 +1,8 @@
 """`gcs fly SCENARIO.toml...`: headless CI flights (see docs/gcs.md, "gcs fly").
 
     gcs fly SCENARIO.toml [SCENARIO.toml...] [--junit FILE] [--log DIR] [--seed N]
-            [--speedup X|max] [--connect URL] [--quiet]
+            [--set NAME=VALUE]... [--wind SPEED,FROM_DEG] [--speedup X|max] [--connect URL]
+            [--quiet]
 
 Each scenario is flown on its own in-process vehicle (deterministic: gcs_tools.runner), or with
 ``--connect URL`` on a vehicle already running (wall time, not deterministic). A summary
@@ -21,7 +22,7 @@ from typing import TextIO
 from gcs_tools.connection import DEFAULT_URL, GcsError
 from gcs_tools.junit import write_junit
 from gcs_tools.runner import PASS, FlightResult, fly
-from gcs_tools.scenario import Scenario, ScenarioError, load_scenario
+from gcs_tools.scenario import Scenario, ScenarioError, load_scenario, with_overrides
 from sitl import argtypes
 
 
@@ -47,6 +48,33 @@ def summary_table(flight: FlightResult) -> str:
     return "\n".join(lines)
 
 
+def param_assignment(text: str) -> tuple[str, float]:
+    """``NAME=VALUE`` of ``--set``: a parameter name (checked against the vehicle's table when
+    the vehicle is built) and a finite number."""
+    name, sep, value_text = text.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        value = float(value_text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name}: not a number: {value_text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{name}: not a finite number: {value_text!r}")
+    return name, value
+
+
+def wind_text(text: str) -> str:
+    """``SPEED,FROM_DEG[,VERTICAL]`` of ``--wind`` (sitl.wind.parse_wind), kept as text."""
+    from sitl.wind import parse_wind
+
+    try:
+        parse_wind(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``fly`` subcommand to the `gcs` parser's subparsers."""
     p = subparsers.add_parser(
@@ -59,6 +87,11 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--log", metavar="DIR", help="keep truth.csv and flight.tlog in DIR "
                    "(DIR/<scenario> when flying several)")
     p.add_argument("--seed", type=argtypes.seed, help="override [vehicle] seed")
+    p.add_argument("--set", dest="set_params", type=param_assignment, action="append",
+                   default=[], metavar="NAME=VALUE",
+                   help="set a firmware parameter over [vehicle] params (repeatable)")
+    p.add_argument("--wind", type=wind_text, metavar="SPEED,FROM_DEG",
+                   help="override [vehicle] wind (m/s, deg it comes from)")
     p.add_argument("--speedup", type=argtypes.speedup, default=argparse.SUPPRESS, metavar="X|max",
                    help="override [vehicle] speedup (simulated s per wall s)")
     p.add_argument("--connect", dest="fly_connect", metavar="URL",
@@ -95,6 +128,8 @@ def run_fly(args: argparse.Namespace, out: TextIO | None = None) -> int:
     for scenario in scenarios:
         if hasattr(args, "speedup"):
             scenario = _with_speedup(scenario, args.speedup)
+        scenario = with_overrides(scenario, tuple(getattr(args, "set_params", [])),
+                                  getattr(args, "wind", None))
         print(f"gcs fly: {scenario.name}"
               + (f" ({scenario.path})" if scenario.path else ""), file=out, flush=True)
         try:

@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Protocol, TextIO
+from typing import TYPE_CHECKING, Protocol, TextIO
 
 from gcs_tools.connection import (
     FAILURE_TYPES,
@@ -64,6 +64,9 @@ from gcs_tools.scenario import (
     VehicleSpec,
     WaitStep,
 )
+
+if TYPE_CHECKING:
+    from firmware_emul.sim import InProcessSim
 
 RETRY_S = 1.0
 """A command without an ACCEPTED answer is sent again after this long [s]."""
@@ -271,10 +274,13 @@ class InProcessVehicle:
             (``logs/NNNNNNNN.BIN``) go; None writes nothing.
         pace: called with the simulated time [s] after every exchange (a SpeedupPacer, or
             None for as fast as possible).
+        on_exchange: called with the InProcessSim after every exchange (e.g. the flight
+            metrics of `gcs sweep`, gcs_tools.metrics.FlightRecorder); it must only read.
     """
 
     def __init__(self, spec: VehicleSpec, log_dir: str | Path | None = None,
-                 pace: Callable[[float], None] | None = None) -> None:
+                 pace: Callable[[float], None] | None = None,
+                 on_exchange: Callable[[InProcessSim], None] | None = None) -> None:
         from firmware_emul.mavlink.dialect import mavlink2
         from firmware_emul.sim import InProcessSim
         from sitl.physics_process import TRUTH_COLUMNS, TRUTH_PERIOD_US, truth_row
@@ -289,6 +295,7 @@ class InProcessVehicle:
                                         srcComponent=GCS_COMPONENT_ID)
         self._parser.robust_parsing = True
         self._pace = pace
+        self._on_exchange = on_exchange
         self._truth: TextIO | None = None
         self.truth_row = truth_row
         self._truth_period_us = TRUTH_PERIOD_US
@@ -313,6 +320,8 @@ class InProcessVehicle:
             self._truth.write(self.truth_row(sim.world))
             while self._next_row_us <= t_us:
                 self._next_row_us += self._truth_period_us
+        if self._on_exchange is not None:
+            self._on_exchange(sim)
         if self._pace is not None:
             self._pace(t_us / 1e6)
         data = self.link.take()
@@ -403,13 +412,21 @@ class ConnectedVehicle:
 @dataclass(frozen=True)
 class StepResult:
     """How one step went: outcome (pass, fail, error, skipped), simulated start and end [s],
-    and what was measured or went wrong."""
+    and what was measured or went wrong.
+
+    ``measured`` is a check's value (None for other steps and before the field's message
+    came): the value when it was tested; with ``within`` alone the value that satisfied it, or
+    the closest one; with ``for`` the worst value of the window (for ``between``, the one
+    nearest to or farthest outside an edge of the band; otherwise the first one that was not
+    equal, else the last).
+    """
 
     step: Step
     outcome: str
     start_s: float
     end_s: float
     message: str
+    measured: float | bool | str | None = None
 
     @property
     def is_check(self) -> bool:
@@ -537,8 +554,9 @@ class FlightRunner:
                 results.append(StepResult(step, SKIPPED, self.now_s, self.now_s, stopped))
                 continue
             t0 = self.now_s
+            measured: float | bool | str | None = None
             try:
-                outcome, message = self._do(step)
+                outcome, message, measured = self._do(step)
             except _StepFailed as exc:
                 outcome, message = ERROR, str(exc)
                 stopped = f"skipped after step {step.index} failed"
@@ -549,7 +567,7 @@ class FlightRunner:
             except GcsError as exc:
                 outcome, message = ERROR, str(exc)
                 stopped = f"skipped: {exc}"
-            result = StepResult(step, outcome, t0, self.now_s, message)
+            result = StepResult(step, outcome, t0, self.now_s, message, measured)
             results.append(result)
             if self._progress is not None:
                 print(f"  [{self.now_s:8.3f} s] {outcome.upper():5} {step.label}"
@@ -569,23 +587,24 @@ class FlightRunner:
                           mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (message_id, interval_us),
                           CONNECT_TIMEOUT_S)
 
-    def _do(self, step: Step) -> tuple[str, str]:
+    def _do(self, step: Step) -> tuple[str, str, float | bool | str | None]:
+        """Run one step: (outcome, message, the measured value of a check or None)."""
         if isinstance(step, ExpectStep):
             return self._expect(step)
         if isinstance(step, WaitStep):
             self._run_for(step.seconds)
-            return PASS, ""
+            return PASS, "", None
         if isinstance(step, AttitudeStep):
-            return self._attitude(step)
+            return (*self._attitude(step), None)
         if isinstance(step, DisturbStep):
             self.vehicle.disturb(step)
-            return PASS, f"started at t = {self.now_s:.3f} s"
+            return PASS, f"started at t = {self.now_s:.3f} s", None
         if isinstance(step, HeartbeatStep):
             self._heartbeat_on = step.on
             self._next_heartbeat_s = self.now_s
-            return PASS, ""
+            return PASS, "", None
         if isinstance(step, CommandStep):
-            return PASS, self._command_step(step)
+            return PASS, self._command_step(step), None
         raise ScenarioError(f"step {step.index}: no way to run {type(step).__name__}")
 
     # -- commands ------------------------------------------------------------------------
@@ -755,7 +774,7 @@ class FlightRunner:
             self._tick()
         return PASS, f"{sends} SET_ATTITUDE_TARGET at {AttitudeStep.RATE_HZ:g} Hz"
 
-    def _expect(self, step: ExpectStep) -> tuple[str, str]:
+    def _expect(self, step: ExpectStep) -> tuple[str, str, float | bool | str | None]:
         def satisfied(value: object) -> bool:
             if value is None:
                 return False
@@ -773,14 +792,15 @@ class FlightRunner:
             while not satisfied(value):
                 if self.now_s >= end:
                     return FAIL, (f"{field} not {want} within {step.within_s:g} s: last "
-                                  f"{_fmt(value)}" + self._closest_text(step, closest))
+                                  f"{_fmt(value)}" + self._closest_text(step, closest)), \
+                        closest if step.between is not None else value
                 self._tick()
                 value = self.telemetry.value(field)
                 closest = self._closer(step, closest, value)
         if step.hold_s is None:
             if satisfied(value):
-                return PASS, f"{field} = {_fmt(value)} at t = {self.now_s:.3f} s"
-            return FAIL, f"{field} = {_fmt(value)}, not {want}, at t = {self.now_s:.3f} s"
+                return PASS, f"{field} = {_fmt(value)} at t = {self.now_s:.3f} s", value
+            return FAIL, f"{field} = {_fmt(value)}, not {want}, at t = {self.now_s:.3f} s", value
         start = self.now_s
         end = start + step.hold_s
         first_bad: tuple[float, object] | None = None
@@ -796,10 +816,14 @@ class FlightRunner:
             self._tick()
             value = self.telemetry.value(field)
         span = f" (range {_fmt(low)} .. {_fmt(high)})" if low is not None else ""
+        worst: float | bool | str | None = value if first_bad is None else first_bad[1]
+        if step.between is not None and low is not None and high is not None:
+            lo, hi = step.between
+            worst = low if min(low - lo, hi - low) <= min(high - lo, hi - high) else high
         if first_bad is None:
-            return PASS, f"{field} {want} for {step.hold_s:g} s{span}"
+            return PASS, f"{field} {want} for {step.hold_s:g} s{span}", worst
         return FAIL, (f"{field} = {_fmt(first_bad[1])} at t = {first_bad[0]:.3f} s, not {want} "
-                      f"(held {first_bad[0] - start:.3f} of {step.hold_s:g} s){span}")
+                      f"(held {first_bad[0] - start:.3f} of {step.hold_s:g} s){span}"), worst
 
     @staticmethod
     def _closer(step: ExpectStep, best: object, value: object) -> object:
@@ -823,16 +847,18 @@ class FlightRunner:
 
 def fly(scenario: Scenario, connect: str | None = None, log_dir: str | Path | None = None,
         progress: TextIO | None = None, pace: Callable[[float], None] | None = None,
-        seed: int | None = None) -> FlightResult:
+        seed: int | None = None,
+        on_exchange: Callable[[InProcessSim], None] | None = None) -> FlightResult:
     """Fly one scenario: on its own in-process vehicle (``connect`` None; ``pace`` default
-    from ``[vehicle] speedup``; ``seed`` overrides ``[vehicle] seed``) or on the vehicle at
-    URL ``connect``. ``log_dir`` keeps truth.csv (in-process only) and flight.tlog."""
+    from ``[vehicle] speedup``; ``seed`` overrides ``[vehicle] seed``; ``on_exchange`` sees
+    the sim after every exchange) or on the vehicle at URL ``connect``. ``log_dir`` keeps
+    truth.csv (in-process only) and flight.tlog."""
     vehicle: FlightVehicle
     if connect is None:
         spec = scenario.vehicle if seed is None else replace(scenario.vehicle, seed=seed)
         if pace is None and spec.speedup is not None:
             pace = SpeedupPacer(spec.speedup)
-        vehicle = InProcessVehicle(spec, log_dir, pace)
+        vehicle = InProcessVehicle(spec, log_dir, pace, on_exchange)
     else:
         for step in scenario.steps:
             if isinstance(step, DisturbStep):

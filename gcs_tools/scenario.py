@@ -690,3 +690,28 @@ def load_scenario(path: str | Path) -> Scenario:
     except UnicodeDecodeError:
         raise ScenarioError(f"{p}: not UTF-8 text") from None
     return parse_scenario(text, str(p), p.resolve().parent)
+
+
+def with_overrides(scenario: Scenario, params: tuple[tuple[str, float], ...] = (),
+                   wind: str | None = None) -> Scenario:
+    """The scenario with firmware parameters set over its ``[vehicle] params`` (later names
+    win) and, when ``wind`` is given ("SPEED,FROM_DEG[,VERTICAL]"), its steady wind replaced:
+    what `gcs fly --set NAME=VALUE --wind W` and every run of `gcs sweep` fly. The wind text is
+    checked here (ScenarioError); parameter names and values are checked when the vehicle is
+    built (gcs_tools.runner.param_store_of)."""
+    from dataclasses import replace
+
+    from sitl.wind import parse_wind
+
+    spec = scenario.vehicle
+    if wind is not None:
+        try:
+            parse_wind(wind)
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
+        spec = replace(spec, wind=wind)
+    if params:
+        merged = dict(spec.params)
+        merged.update(params)
+        spec = replace(spec, params=tuple(merged.items()))
+    return replace(scenario, vehicle=spec)
