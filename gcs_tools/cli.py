@@ -37,9 +37,10 @@ from gcs_tools.connection import (
 from gcs_tools.missionfiles import MissionFileError, read_mission, write_mission
 from sitl.compiled import version_line
 
-SUBCOMMAND_MODULES: tuple[str, ...] = ("gcs_tools.fly", "gcs_tools.plot", "gcs_tools.logs")
+SUBCOMMAND_MODULES: tuple[str, ...] = ("gcs_tools.fly", "gcs_tools.plot", "gcs_tools.logs",
+                                       "gcs_tools.sweep", "gcs_tools.tune")
 """Modules of other subcommands, each with `register(subparsers)` like this file's
-`register_*`: `gcs fly`, `gcs plot`, `gcs log`."""
+`register_*`: `gcs fly`, `gcs plot`, `gcs log`, `gcs sweep`, `gcs tune`."""
 
 SEVERITY_NAMES = ("EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING", "NOTICE", "INFO",
                   "DEBUG")
