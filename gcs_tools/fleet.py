@@ -18,6 +18,7 @@ depends on where it was flown: every run builds its own vehicle from its own arg
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -58,10 +59,12 @@ def _ordered(fleet: Fleet, fn: Callable[[Any], Any], args: Sequence[Any]) -> lis
 class LocalFleet:
     """``workers`` local processes (default: the number of cores)."""
 
-    def __init__(self, workers: int | None = None) -> None:
+    def __init__(self, workers: int | None = None,
+                 on_broken: Callable[[int], None] | None = None) -> None:
         self.workers = workers or os.cpu_count() or 1
         self.description = f"{self.workers} local worker process(es)"
         self.broken_pools = 0
+        self.on_broken = on_broken  #: called with the number of runs to fly again
         self._pool: ProcessPoolExecutor | None = None
 
     def _new_pool(self) -> ProcessPoolExecutor:
@@ -98,6 +101,8 @@ class LocalFleet:
             if broken:
                 self.broken_pools += 1
                 broken_in_a_row += 1
+                if self.on_broken is not None:
+                    self.on_broken(len(pending))
                 self._pool.shutdown(wait=False, cancel_futures=True)
                 self._pool = None
                 if broken_in_a_row >= MAX_BROKEN_POOLS:
@@ -120,7 +125,7 @@ class DaskFleet:
         from distributed import Client
 
         try:
-            self._client = Client(address, timeout=timeout_s, set_as_default=False)
+            self._client = Client(address, timeout=timeout_s)
         except (OSError, TimeoutError, ValueError) as exc:
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise FleetError(f"cannot reach the Dask scheduler at {address}: {reason}") from None
@@ -150,4 +155,9 @@ def open_fleet(workers: int | None = None, scheduler: str | None = None) -> Flee
     """A DaskFleet on ``scheduler`` if given, else a LocalFleet of ``workers`` processes."""
     if scheduler is not None:
         return DaskFleet(scheduler)
-    return LocalFleet(workers)
+    return LocalFleet(workers, _report_broken)
+
+
+def _report_broken(runs_left: int) -> None:
+    print(f"fleet: a local worker died; flying its runs again ({runs_left} run(s) left)",
+          file=sys.stderr, flush=True)
