@@ -330,6 +330,33 @@ def test_cli_bad_scenario_is_status_2(tmp_path, capsys):
     assert "unknown mode 'HOVER'" in capsys.readouterr().err
 
 
+def test_cli_set_and_wind_reach_the_vehicle(tmp_path, capsys):
+    path = tmp_path / "short.toml"
+    path.write_text(scenario(SHORT))
+    assert fly_cli.main([str(path), "--set", "NO_SUCH_PARAM=1"]) == 2
+    assert "NO_SUCH_PARAM" in capsys.readouterr().err
+    assert fly_cli.main([str(path), "--set", "PSC_POSZ_P=1e9"]) == 2
+    assert "PSC_POSZ_P: 1000000000.0 out of range" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        fly_cli.main([str(path), "--wind", "3,400"])
+    assert "--wind" in capsys.readouterr().err
+    status = fly_cli.main([str(path), "--set", "PSC_POSZ_P=1.5", "--wind", "3,90", "--quiet"])
+    assert status == 1 and "FAILED: 1/2 checks passed" in capsys.readouterr().out
+
+
+def test_checks_report_their_measured_value():
+    s = parse_scenario(scenario(
+        '[[step]]\nexpect = "armed"\nequals = true\n'
+        '[[step]]\nexpect = "relative_alt"\nbetween = [-1, 1]\nfor = 0.5\n'
+        '[[step]]\nexpect = "mode"\nequals = "GUIDED"\nwithin = 0.2\n'
+        '[[step]]\nwait = 0.1\n'))
+    armed, alt, mode, wait = fly(s).results
+    assert armed.measured is False and armed.outcome == "fail"
+    assert isinstance(alt.measured, float) and -1.0 <= alt.measured <= 1.0
+    assert mode.measured == "STABILIZE" and mode.outcome == "fail"
+    assert wait.measured is None
+
+
 def test_refused_command_is_an_error_and_the_rest_is_skipped(tmp_path):
     s = parse_scenario(scenario("[[step]]\ntakeoff = 3\ntimeout = 1.5\n"
                                 "[[step]]\nexpect = \"relative_alt\"\nbetween = [2, 4]"))
