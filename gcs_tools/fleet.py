@@ -70,12 +70,6 @@ class LocalFleet:
     def _new_pool(self) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=get_context("spawn"))
 
-    def worker_pids(self) -> list[int]:
-        """The process ids of the current pool's workers (for tests that kill one)."""
-        if self._pool is None:
-            return []
-        return sorted(self._pool._processes or {})  # noqa: SLF001 - no public accessor
-
     def as_completed(self, fn: Callable[[Any], Any], args: Sequence[Any]
                      ) -> Iterator[tuple[int, Any]]:
         pending = set(range(len(args)))
@@ -135,12 +129,17 @@ class DaskFleet:
     def as_completed(self, fn: Callable[[Any], Any], args: Sequence[Any]
                      ) -> Iterator[tuple[int, Any]]:
         from distributed import as_completed
+        from distributed.scheduler import KilledWorker
 
         futures = self._client.map(fn, list(args), pure=False)
         index_of = {future.key: i for i, future in enumerate(futures)}
         try:
             for future in as_completed(futures):
-                yield index_of[future.key], future.result()
+                try:
+                    result = future.result()
+                except KilledWorker as exc:
+                    raise FleetError(f"Dask workers kept dying on one run: {exc}") from None
+                yield index_of[future.key], result
         finally:
             self._client.cancel(futures)
 
