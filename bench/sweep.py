@@ -90,7 +90,11 @@ def main() -> int:
                 for process in reversed(processes):
                     process.terminate()
                 for process in processes:
-                    process.wait(timeout=30)
+                    try:
+                        process.wait(timeout=10)
+                    except subprocess.TimeoutExpired:  # a worker still closing gracefully
+                        process.kill()
+                        process.wait()
     runs = rows[0][2].count("\n") - 1
     print(f"{args.scenario.name}, seeds {args.seeds} ({runs} runs):")
     print("| fleet | wall [s] | per run [s] | speed-up over 1 worker |")
