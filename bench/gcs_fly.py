@@ -37,8 +37,8 @@ def measure(path: Path) -> dict[str, float]:
     clock = time.perf_counter
 
     class TimedLoop:
-        """The lockstep with its exchanges timed (the compiled Lockstep's methods cannot be
-        replaced on the instance, so the runner is given this in its place)."""
+        """The lockstep with its exchanges timed (a compiled class's methods cannot be
+        replaced on an instance, so the sim is given this in its place)."""
 
         def __getattr__(self, name: str) -> object:
             return getattr(loop, name)
@@ -48,13 +48,19 @@ def measure(path: Path) -> dict[str, float]:
             loop.exchange()
             spent["exchange"] += clock() - t0
 
-    def timed_update(now_us: int) -> None:
-        t0 = clock()
-        update(now_us)
-        spent["server"] += clock() - t0
+    class TimedServer:
+        """The MAVLink server with its updates timed, in its place the same way."""
+
+        def __getattr__(self, name: str) -> object:
+            return getattr(server, name)
+
+        def update(self, now_us: int) -> None:
+            t0 = clock()
+            update(now_us)
+            spent["server"] += clock() - t0
 
     sim.loop = TimedLoop()  # type: ignore[assignment]
-    server.update = timed_update
+    sim.server = TimedServer()  # type: ignore[assignment]
     wall0 = clock()
     flight = FlightRunner(scenario, vehicle).run()
     total = clock() - wall0
