@@ -3,7 +3,7 @@ MAVLink server and a pymavlink client drops one chosen vehicle -> client frame, 
 re-sends its last request as a GCS does on a timeout, and the vehicle answers again (mission
 upload's final MISSION_ACK, also for a refused item; mission download's last item and its
 count; MISSION_CLEAR_ALL; PARAM_SET's echo; PARAM_REQUEST_LIST's last value; an FTP NAK; a
-COMMAND_ACK)."""
+COMMAND_ACK; a log's LOG_ENTRY and its last LOG_DATA)."""
 
 from __future__ import annotations
 
@@ -68,9 +68,9 @@ class LossyRelay:
 class LossyRig(Rig):
     """The Rig with the relay between its link and its client."""
 
-    def __init__(self) -> None:
+    def __init__(self, dataflash_dir: str | None = None) -> None:
         self.relay = LossyRelay()
-        super().__init__(udp_target=self.relay.address)
+        super().__init__(udp_target=self.relay.address, dataflash_dir=dataflash_dir)
         self.relay.client = ("127.0.0.1", self.gcs.port.getsockname()[1])
 
     def step(self, ticks: int = 1) -> None:
@@ -208,3 +208,29 @@ def test_lost_command_ack_is_answered_without_running_the_command_twice(rig: Los
     assert ack.command == 400 and ack.result == 0
     assert rig.vehicle.called("arm") == [(False,)]
     assert rig.server.stats["command_duplicate"] == 1
+
+
+def test_lost_log_entry_and_last_log_data_are_answered_again(tmp_path) -> None:
+    """A GCS that misses the LOG_ENTRY or the last LOG_DATA of a download asks again (for the
+    same offset) and gets the same bytes: the log protocol keeps no state to go wrong."""
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    onboard = bytes(range(256)) * 2 + b"end"  # 515 bytes: the last LOG_DATA carries 65
+    (logs / "00000001.BIN").write_bytes(onboard)
+    (logs / "LASTLOG.TXT").write_text("1\n")
+    rig = LossyRig(dataflash_dir=str(logs))
+    try:
+        rig.connect()
+        entry = _answered_after_loss(
+            rig, lambda: rig.gcs.mav.log_request_list_send(1, 1, 0, 0xFFFF), _kind("LOG_ENTRY"))
+        assert (entry.id, entry.num_logs, entry.size) == (1, 1, len(onboard))
+        last = len(onboard) // 90 * 90
+
+        def last_data(m) -> bool:
+            return m.get_type() == "LOG_DATA" and m.ofs == last
+
+        data = _answered_after_loss(
+            rig, lambda: rig.gcs.mav.log_request_data_send(1, 1, 1, last, 90), last_data)
+        assert bytes(data.data[:data.count]) == onboard[last:]
+    finally:
+        rig.close()
