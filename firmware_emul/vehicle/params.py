@@ -48,7 +48,19 @@ def _snap_to_bounds(value: ParamValue, lo: ParamValue, hi: ParamValue) -> ParamV
 
 
 class ParamError(ValueError):
-    """A parameter name, value or file line was refused; the message names it and the value."""
+    """A parameter name, value or file line was refused; the message names it and the value
+    (one line, however many problems: see ``problems_line``)."""
+
+
+PROBLEMS_SHOWN = 5
+"""A ParamError names at most this many problems, then how many more there are."""
+
+
+def problems_line(problems: list[str]) -> str:
+    """The problems of one file or request as one line: ``first; second; ...; and N more``."""
+    shown = "; ".join(problems[:PROBLEMS_SHOWN])
+    hidden = len(problems) - PROBLEMS_SHOWN
+    return shown + (f"; and {hidden} more" if hidden > 0 else "")
 
 
 @dataclass(frozen=True)
@@ -124,7 +136,7 @@ def parse_parm_text(text: str, source: str = "<text>") -> list[tuple[int, str, f
     """(line number, name, value) of each parameter line of a `.parm` text, in file order,
     without checking names or ranges.
 
-    Raises ParamError listing every malformed line as ``source:line: problem: 'text'``.
+    Raises ParamError naming the malformed lines as ``source:line: problem: 'text'``.
     """
     pairs: list[tuple[int, str, float]] = []
     errors: list[str] = []
@@ -144,7 +156,7 @@ def parse_parm_text(text: str, source: str = "<text>") -> list[tuple[int, str, f
             continue
         pairs.append((number, name, value))
     if errors:
-        raise ParamError("\n".join(errors))
+        raise ParamError(problems_line(errors))
     return pairs
 
 
@@ -235,7 +247,7 @@ class ParamStore:
 
     def set_many(self, values: Mapping[str, object]) -> None:
         """Set several parameters at once: every value is checked first and nothing is applied
-        if any is refused (ParamError listing every problem)."""
+        if any is refused (ParamError naming the problems, on one line)."""
         checked: dict[str, ParamValue] = {}
         errors: list[str] = []
         for name, value in values.items():
@@ -244,7 +256,7 @@ class ParamStore:
             except ParamError as exc:
                 errors.append(str(exc))
         if errors:
-            raise ParamError("\n".join(errors))
+            raise ParamError(problems_line(errors))
         self._apply(checked)
 
     def reset_defaults(self) -> None:
@@ -277,9 +289,17 @@ class ParamStore:
     # --- files --------------------------------------------------------------------------
     def load(self, path: str | os.PathLike[str], ignore_unknown: bool = False) -> list[str]:
         """Apply a `.parm` file. Every line is checked first; on any error (malformed line,
-        unknown name unless ``ignore_unknown``, value out of range) a ParamError lists each
-        problem as ``file:line: ...`` and nothing is applied. Returns the unknown names that
+        unknown name unless ``ignore_unknown``, value out of range) a ParamError names the
+        problems as ``file:line: ...`` and nothing is applied. Returns the unknown names that
         were skipped (empty unless ``ignore_unknown``)."""
+        checked, skipped = self.read_file(path, ignore_unknown)
+        self._apply(checked)
+        return skipped
+
+    def read_file(self, path: str | os.PathLike[str], ignore_unknown: bool = False
+                  ) -> tuple[dict[str, ParamValue], list[str]]:
+        """The values of a `.parm` file as this store would hold them (last line of a name
+        wins), and the unknown names skipped; nothing is applied. ParamError as ``load``."""
         source = str(path)
         try:
             text = Path(path).read_text(encoding="utf-8")
@@ -301,17 +321,27 @@ class ParamStore:
             except ParamError as exc:
                 errors.append(f"{source}:{number}: {exc}")
         if errors:
-            raise ParamError("\n".join(errors))
-        self._apply(checked)
-        return skipped
+            raise ParamError(problems_line(errors))
+        return checked, skipped
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write every parameter as ``NAME,VALUE`` in index order (written to a temporary file
-        and renamed, so a reader never sees half a file)."""
-        lines = ["# Hornet SITL parameters (NAME,VALUE)"]
-        lines += [f"{n},{format_value(self._values[n])}" for n in self._names]
-        target = Path(path)
-        temporary = target.with_name(target.name + ".tmp")
-        temporary.write_text("\n".join(lines) + "\n", encoding="utf-8")
-        os.replace(temporary, target)
+        """Write every parameter as ``NAME,VALUE`` in index order (atomically: see
+        ``write_parm_file``)."""
+        write_parm_file(path, {n: self._values[n] for n in self._names},
+                        ["Hornet SITL parameters (NAME,VALUE)"])
 
+
+def write_parm_file(path: str | os.PathLike[str], values: Mapping[str, ParamValue],
+                    header: Iterable[str] = ()) -> None:
+    """Write ``values`` as a `.parm` file, one ``NAME,VALUE`` line each in the mapping's order
+    after the ``header`` lines as ``#`` comments. Written to ``PATH.tmp``, flushed to the disk
+    and renamed over ``path``, so a reader (or a crash) never leaves half a file behind."""
+    lines = [f"# {line}" for line in header]
+    lines += [f"{name},{format_value(value)}" for name, value in values.items()]
+    target = Path(path)
+    temporary = target.with_name(target.name + ".tmp")
+    with open(temporary, "w", encoding="utf-8") as handle:
+        handle.write("\n".join(lines) + "\n")
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(temporary, target)
