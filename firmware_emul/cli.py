@@ -1,10 +1,12 @@
 """The `firmware-emul` command: the flight controller alone, connecting to a physics.
 
-    firmware-emul [--instance N] [--link udp|shm] [--physics HOST:PORT] [--params FILE]
+    firmware-emul [--instance N] [--link udp|shm] [--physics HOST:PORT] [--params FILE] [--wipe]
                   [--out udp:HOST:PORT]... [--log DIR] [--dataflash-dir DIR]
                   [--signing-key FILE] [--no-default-links] [--connect-timeout S]
                   [--link-timeout S]
 
+The parameters stay in params-instance<N>.parm in the working directory (loaded at boot,
+written on every PARAM_SET; --wipe starts from the defaults).
 Prints `READY sysid=<n> udp=<host:port,...> tcp=<host:port>` once MAVLink is up.
 """
 
@@ -16,6 +18,7 @@ from collections.abc import Sequence
 
 from firmware_emul.mavlink.links import parse_out
 from firmware_emul.process import LINKS, FirmwareOptions, run_firmware
+from firmware_emul.vehicle.param_storage import store_path
 from firmware_emul.vehicle.params import ParamError
 from sitl import argtypes
 from sitl.compiled import version_line
@@ -38,7 +41,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="physics link address (default 127.0.0.1:9002 + 10 N)")
     p.add_argument("--link", choices=LINKS, default="udp",
                    help="physics link: udp (default) or shm (shared memory, same machine)")
-    p.add_argument("--params", metavar="FILE", help="ArduPilot .parm file to load")
+    p.add_argument("--params", metavar="FILE",
+                   help="ArduPilot .parm file applied over the stored parameters at boot")
+    p.add_argument("--wipe", action="store_true",
+                   help="empty the parameter store (params-instance<N>.parm): start from the "
+                   "defaults")
     p.add_argument("--out", type=_out, action="append", default=[], metavar="udp:HOST:PORT",
                    help="extra MAVLink UDP target (repeatable)")
     p.add_argument("--host", default="127.0.0.1",
@@ -61,6 +68,7 @@ def options_from(args: argparse.Namespace) -> FirmwareOptions:
     """The FirmwareOptions of parsed command-line arguments."""
     return FirmwareOptions(
         instance=args.instance, physics=args.physics, link=args.link, params_file=args.params,
+        param_store=store_path(args.instance), wipe=args.wipe,
         outs=tuple(args.out), host=args.host, default_links=not args.no_default_links,
         log_dir=args.log, dataflash_dir=args.dataflash_dir, signing_key_file=args.signing_key,
         connect_timeout_s=args.connect_timeout, link_timeout_s=args.link_timeout,

@@ -79,7 +79,8 @@ from firmware_emul.vehicle.fence import Fence, FenceConfig, zones_from_items
 from firmware_emul.vehicle.land_detector import LandDetector, LandDetectorConfig, landed_state
 from firmware_emul.vehicle.modes import Mode, ModeManager, mode_info, system_status
 from firmware_emul.vehicle.param_defs import default_store
-from firmware_emul.vehicle.params import ParamStore, ParamValue
+from firmware_emul.vehicle.param_storage import ParamSources
+from firmware_emul.vehicle.params import ParamError, ParamStore, ParamValue
 from firmware_emul.vehicle.radio import ModeSwitch, RcChannelConfig, stick, throttle
 from firmware_emul.vehicle.sim_params import (
     PULSE_TIME_PARAMS,
@@ -161,11 +162,16 @@ class Firmware:
         board: board build options (e.g. a chip left off, to see a failed probe).
         sysid: MAVLink system id (overrides SYSID_THISMAV when given).
         logs: the onboard DataFlash log directory (None: no onboard log).
+        param_sources: where a reboot reloads the parameters from (the defaults, the
+            instance's store, ``--params``), as ArduPilot reloads its storage; None keeps the
+            values in memory across a reboot.
     """
 
     def __init__(self, params: ParamStore | None = None, board: BoardConfig | None = None,
-                 sysid: int | None = None, logs: LogStorage | None = None) -> None:
+                 sysid: int | None = None, logs: LogStorage | None = None,
+                 param_sources: ParamSources | None = None) -> None:
         self.params = params if params is not None else default_store()
+        self.param_sources = param_sources
         if sysid is not None:
             self.params.set("SYSID_THISMAV", sysid)
         self.board_config = board or BoardConfig()
@@ -1106,6 +1112,13 @@ class Firmware:
     def reboot(self) -> CommandOutcome:
         if self.arming.armed:
             return CommandOutcome(Result.DENIED, "Reboot: disarm first")
+        if self.param_sources is not None:
+            sysid = self.sysid  # the instance's, kept as a restarted process would set it
+            try:
+                self.param_sources.apply(self.params)
+            except ParamError as exc:
+                return CommandOutcome(Result.FAILED, f"Reboot: {exc}")
+            self.params.set("SYSID_THISMAV", sysid)
         missions = self.missions
         self._boot(start_us=self.now_us)
         self.missions = missions

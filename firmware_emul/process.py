@@ -26,6 +26,7 @@ from firmware_emul.mavlink.server import MavlinkServer
 from firmware_emul.mavlink.signing import load_signing_file
 from firmware_emul.mavlink.tlog import TlogWriter
 from firmware_emul.vehicle.param_defs import default_store
+from firmware_emul.vehicle.param_storage import ParamSources, ParamStorage
 from sitl.compiled import build_mode
 from sitl.link.codec import Hello, LinkError, PeerBye, hello_problem
 from sitl.link.shm import ShmFirmwareLink, segment_path
@@ -59,7 +60,11 @@ class FirmwareOptions:
         physics: the physics link address (default 127.0.0.1:9002 + 10 N); UDP only.
         link: the transport of the physics link: "udp" or "shm" (shared memory,
             /dev/shm/hornet-link-N: a physics on the same machine, `sitl physics --link shm`).
-        params_file: an ArduPilot .parm file loaded over the defaults.
+        params_file: an ArduPilot .parm file, applied over the stored parameters at every
+            boot (not stored itself).
+        param_store: the instance's persistent parameter store (firmware_emul.vehicle.
+            param_storage), or None to keep nothing.
+        wipe: empty the store at start, so the run begins from the defaults (ArduPilot's -w).
         outs: extra UDP targets (host, port) for MAVLink.
         host: address the MAVLink links bind and send to (loopback unless asked).
         default_links: the default UDP outs (14550, 14540 + N) and TCP server (5760 + 10 N).
@@ -78,6 +83,8 @@ class FirmwareOptions:
     physics: Address | None = None
     link: str = "udp"
     params_file: str | None = None
+    param_store: Path | None = None
+    wipe: bool = False
     outs: tuple[Address, ...] = ()
     host: str = "127.0.0.1"
     default_links: bool = True
@@ -172,12 +179,19 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
     out = out or sys.stdout
     err = err or sys.stderr
     signal.signal(signal.SIGTERM, _interrupt)
-    params = default_store()
-    if options.params_file:
-        params.load(options.params_file)
     endpoints = InstanceEndpoints.for_instance(options.instance, options.host)
     Path(options.dataflash_dir).mkdir(parents=True, exist_ok=True)  # a bad path fails here
-    firmware = Firmware(params, sysid=endpoints.sysid, logs=LogStorage(options.dataflash_dir))
+    storage = ParamStorage(options.param_store) if options.param_store is not None else None
+    if storage is not None and options.wipe:
+        storage.erase()
+    sources = ParamSources(storage,
+                           Path(options.params_file) if options.params_file else None)
+    params = default_store()
+    sources.apply(params)
+    for warning in sources.warnings:
+        print(f"firmware-emul: {warning}", file=err)
+    firmware = Firmware(params, sysid=endpoints.sysid, logs=LogStorage(options.dataflash_dir),
+                        param_sources=sources)
     link = make_link(options)
     server = None
     reason = "firmware stopped"
@@ -195,7 +209,7 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
         tlog = TlogWriter(Path(options.log_dir)) if options.log_dir else None
         server = MavlinkServer(firmware, params, build_links(options, endpoints), firmware.sysid,
                                tlog=tlog, signing_key_file=options.signing_key_file,
-                               logs=firmware.logger)
+                               logs=firmware.logger, param_storage=storage)
         server.observe_statustexts(console_printer(err))
         print(ready_line(firmware.sysid, server.links), file=out, flush=True)
         return _serve(firmware, link, server, options, err, on_frame)

@@ -9,8 +9,10 @@
 
 The fixture starts one `sitl` vehicle (physics and firmware processes) on a free instance N
 (its TCP port 5760 + 10 N and link port 9002 + 10 N are free), with ``--log`` into a temporary
-folder, waits for its READY line and its first heartbeat, and yields a ``SitlVehicle``: the
-instance, system id, connection URLs and the pymavlink connection. Afterwards it closes the
+folder that is also its working directory (so its parameter store, ``params-instance<N>.parm``,
+starts empty and goes with the folder; give paths in ``args`` absolute), waits for its READY
+line and its first heartbeat, and yields a ``SitlVehicle``: the instance, system id, connection
+URLs and the pymavlink connection. Afterwards it closes the
 connection and stops the vehicle (SIGTERM, then SIGKILL after 10 s). When the test failed the
 log folder (``truth.csv``, ``flight.tlog``, ``sitl.out``) is kept and its path is reported;
 otherwise it is removed. Marker keywords: ``speedup`` (default 1, or "max"), ``seed``
@@ -107,7 +109,7 @@ def start_vehicle(log_dir: Path, speedup: float | str = 1, seed: int = 0,
             "--dataflash-dir", str(log_dir / "logs"), *args]
     with open(out_path, "w") as out:
         process = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT,
-                                   stdin=subprocess.DEVNULL)
+                                   stdin=subprocess.DEVNULL, cwd=log_dir)
     deadline = time.monotonic() + ready_timeout
     while True:
         text = out_path.read_text(errors="replace")

@@ -259,9 +259,9 @@ def _physics(args: argparse.Namespace) -> int:
         bind = args.bind or link_address(args.instance)
         try:
             link = UdpPhysicsLink(bind, silence_timeout_s=args.link_timeout)
-        except OSError as exc:
-            raise UsageError(f"cannot bind the link at {bind[0]}:{bind[1]}: "
-                             f"{exc.strerror}") from None
+        except (LinkError, OSError) as exc:
+            raise UsageError(f"{exc}; is another physics on instance {args.instance}? "
+                             "(--instance N or --bind HOST:PORT)") from None
     return run_physics(config, link, args.duration, args.log, args.speedup,
                        instance=args.instance, pipelined=args.pipeline)
 
@@ -277,7 +277,11 @@ def build_vehicle_parser() -> argparse.ArgumentParser:
                    help="print the version and whether this run is compiled or pure Python")
     add_world_options(p)
     add_link_options(p)
-    p.add_argument("--params", metavar="FILE", help="ArduPilot .parm file for the firmware")
+    p.add_argument("--params", metavar="FILE",
+                   help="ArduPilot .parm file applied over the stored parameters at every boot")
+    p.add_argument("--wipe", action="store_true",
+                   help="empty this instance's parameter store (params-instance<N>.parm in the "
+                   "working directory): start from the defaults")
     p.add_argument("--out", action="append", default=[], metavar="udp:HOST:PORT",
                    help="extra MAVLink UDP target (repeatable)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file")
@@ -286,16 +290,50 @@ def build_vehicle_parser() -> argparse.ArgumentParser:
     return p
 
 
+def check_firmware_inputs(args: argparse.Namespace) -> None:
+    """The firmware's parameters as it will boot them (the store unless --wipe, then --params)
+    read and checked before anything starts: UsageError with the one line naming the file,
+    line and problem. Nothing is written."""
+    from pathlib import Path
+
+    from firmware_emul.vehicle.param_defs import default_store
+    from firmware_emul.vehicle.param_storage import ParamSources, ParamStorage, store_path
+    from firmware_emul.vehicle.params import ParamError
+
+    storage = None if args.wipe else ParamStorage(store_path(args.instance))
+    sources = ParamSources(storage, Path(args.params) if args.params else None)
+    try:
+        sources.apply(default_store())
+    except ParamError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def check_instance_free(instance: int, link: str) -> None:
+    """UsageError naming what is taken and a free instance when another vehicle (or any
+    program) holds instance N's ports."""
+    from sitl.launcher import free_instance, instance_in_use
+
+    taken = instance_in_use(instance, link)
+    if taken is None:
+        return
+    other = free_instance(instance + 1, link)
+    hint = f"; start this one with --instance {other}" if other is not None else ""
+    raise UsageError(f"instance {instance} is in use ({taken}): another vehicle runs on it"
+                     + hint)
+
+
 def _vehicle(argv: Sequence[str]) -> int:
     from sitl.launcher import run
 
     parser = build_vehicle_parser()
     args = parser.parse_args(argv)
     world_config(args)  # validate here, so a bad value is one line and exit 2
-    passthrough = {"--params", "--out", "--signing-key", "--dataflash-dir"}
+    check_firmware_inputs(args)
+    check_instance_free(args.instance, args.link)
+    passthrough = {"--params", "--out", "--signing-key", "--dataflash-dir", "--wipe"}
     physics_args: list[str] = []
     firmware_args = ["--instance", str(args.instance)]
-    flags = {"--pipeline"}  # the one vehicle option without a value (the physics')
+    flags = {"--pipeline", "--wipe"}  # the vehicle options without a value
     it = iter(argv)
     for token in it:  # every other vehicle option takes one value: --name VALUE or --name=VALUE
         key = token.split("=", 1)[0]

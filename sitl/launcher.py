@@ -18,6 +18,7 @@ import ctypes
 import ctypes.util
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -28,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import TextIO
 
 READY_TIMEOUT_S = 60.0
+MAX_INSTANCE = 254
 PR_SET_PDEATHSIG = 1  #: prctl option: the signal a child gets when its parent dies
 CHILD_LINES_KEPT = 50  #: a child's last output lines kept for the exit message
 STOP_TIMEOUT_S = 5.0
@@ -53,6 +55,50 @@ class Child:
                 name = str(-code)
             return f"was killed by signal {name}"
         return f"exited with status {code}"
+
+
+def instance_ports(instance: int, link: str = "udp") -> list[tuple[str, int]]:
+    """The local ports instance N binds on loopback: its TCP server 5760 + 10 N and, on the
+    UDP link, the physics' link port 9002 + 10 N, as (kind, port) with kind "TCP" or "UDP"."""
+    ports = [("TCP", 5760 + 10 * instance)]
+    if link == "udp":
+        ports.append(("UDP", 9002 + 10 * instance))
+    return ports
+
+
+def port_taken(kind: str, port: int, host: str = "127.0.0.1") -> str | None:
+    """Why (kind, port) cannot be bound now (the OS's reason), or None when it can. A TCP
+    port held only by closing connections (TIME_WAIT) counts as free, as the vehicle's TCP
+    server binds it with SO_REUSEADDR."""
+    if port > 65535:
+        return "beyond port 65535"
+    with socket.socket(socket.AF_INET,
+                       socket.SOCK_STREAM if kind == "TCP" else socket.SOCK_DGRAM) as probe:
+        if kind == "TCP":
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as error:
+            return error.strerror or str(error)
+    return None
+
+
+def instance_in_use(instance: int, link: str = "udp") -> str | None:
+    """What of instance N is taken (``TCP 127.0.0.1:6310: Address already in use``), or None
+    when a vehicle can start on it."""
+    for kind, port in instance_ports(instance, link):
+        reason = port_taken(kind, port)
+        if reason is not None:
+            return f"{kind} 127.0.0.1:{port}: {reason}"
+    return None
+
+
+def free_instance(start: int = 0, link: str = "udp") -> int | None:
+    """The first instance from ``start`` whose ports are free, or None if none up to 254."""
+    for instance in range(start, MAX_INSTANCE + 1):
+        if instance_in_use(instance, link) is None:
+            return instance
+    return None
 
 
 def child_commands(physics_args: Sequence[str], firmware_args: Sequence[str]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from firmware_emul.vehicle.param_storage import ParamStorage
 from firmware_emul.vehicle_api import (
     ACCEPTED,
     CommandOutcome,
@@ -195,7 +196,8 @@ class Rig:
     def __init__(self, extra_links: tuple = (), signing_key: bytes | None = None,
                  tlog_dir: str | None = None, key_file: str | None = None,
                  sysid: int = 1, dataflash_dir: str | None = None,
-                 udp_target: tuple[str, int] | None = None) -> None:
+                 udp_target: tuple[str, int] | None = None,
+                 param_storage: ParamStorage | None = None) -> None:
         from pymavlink import mavutil
 
         from firmware_emul.logger.onboard import OnboardLogger
@@ -216,7 +218,8 @@ class Rig:
                      if dataflash_dir is not None else None)
         self.server = MavlinkServer(self.vehicle, self.params, (self.link, *extra_links), sysid,
                                     tlog=tlog, signing_key=signing_key,
-                                    signing_key_file=key_file, logs=self.logs)
+                                    signing_key_file=key_file, logs=self.logs,
+                                    param_storage=param_storage)
         self.now_us = 0
         self.received: list = []
         self._consumed: set[int] = set()

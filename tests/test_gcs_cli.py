@@ -38,12 +38,14 @@ def free_udp_port() -> int:
 
 
 @pytest.fixture(scope="module")
-def url() -> Iterator[str]:
-    """A vehicle at speedup 5 sending to udpin:127.0.0.1:PORT."""
+def url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """A vehicle at speedup 5 sending to udpin:127.0.0.1:PORT, in a temporary working
+    directory (its parameter store starts empty)."""
     port = free_udp_port()
     proc = subprocess.Popen([sys.executable, "-m", "sitl", "--instance", INSTANCE, "--speedup",
                              "5", "--out", f"udp:127.0.0.1:{port}"],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                            cwd=tmp_path_factory.mktemp("sitl"))
     ready: list[str] = []
     reader = threading.Thread(target=lambda: ready.append(proc.stdout.readline()), daemon=True)
     reader.start()

@@ -44,6 +44,7 @@ CMD_DO_SET_ROI_LOCATION = 195
 CMD_DO_SET_ROI_NONE = 197
 CMD_DO_SET_ROI = 201
 CMD_DO_SET_MISSION_CURRENT = 224
+CMD_PREFLIGHT_STORAGE = 245
 CMD_PREFLIGHT_REBOOT_SHUTDOWN = 246
 CMD_MISSION_START = 300
 CMD_COMPONENT_ARM_DISARM = 400
@@ -60,6 +61,14 @@ MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 MAV_DO_REPOSITION_FLAGS_CHANGE_MODE = 1
 MSG_ID_AUTOPILOT_VERSION = 148
 MSG_ID_SET_MODE = 11
+MAV_SEVERITY_WARNING = 4
+#: MAV_CMD_PREFLIGHT_STORAGE param1 values ArduPilot runs: PARAM_RESET_CONFIG_DEFAULT and
+#: PARAM_RESET_ALL_DEFAULT erase the stored parameters (the defaults after the next reboot);
+#: reading and writing are refused, every PARAM_SET being stored at once.
+STORAGE_RESET_ACTIONS = (2.0, 4.0)
+#: MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN param1: 1 reboot, 3 reboot and stay in the bootloader
+#: (a SITL has none: it reboots)
+REBOOT_ACTIONS = (1.0, 3.0)
 
 MAX_TAKEOFF_ALT_M = 10_000.0
 """NAV_TAKEOFF altitudes above this are refused [m]."""
@@ -138,6 +147,7 @@ class CommandService:
             CMD_REQUEST_MESSAGE: self._request_message,
             CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._request_capabilities,
             CMD_REQUEST_PROTOCOL_VERSION: self._unsupported,
+            CMD_PREFLIGHT_STORAGE: self._preflight_storage,
             CMD_PREFLIGHT_REBOOT_SHUTDOWN: self._reboot,
             CMD_INJECT_FAILURE: self._inject_failure,
         }
@@ -391,11 +401,27 @@ class CommandService:
     def _unsupported(self, r: CommandRequest, source: Source) -> CommandOutcome:
         return CommandOutcome(Result.UNSUPPORTED)
 
+    def _preflight_storage(self, r: CommandRequest, source: Source) -> CommandOutcome:
+        """ArduPilot's PREFLIGHT_STORAGE: param1 2 or 4 erases the stored parameters, which
+        keep their values until a reboot reloads the defaults (and any --params file)."""
+        if r.params[0] not in STORAGE_RESET_ACTIONS:
+            return _denied(f"Storage: action {r.params[0]:g} refused: parameters are stored on "
+                           "every PARAM_SET; 2 resets them to the defaults")
+        storage = self._server.param_storage
+        if storage is None:
+            return CommandOutcome(Result.FAILED, "Storage: this vehicle stores no parameters")
+        try:
+            storage.erase()
+        except OSError as exc:
+            return CommandOutcome(Result.FAILED, f"Storage: cannot erase: {exc.strerror}")
+        self._server.statustext(MAV_SEVERITY_WARNING, "All parameters reset, reboot board")
+        return CommandOutcome(Result.ACCEPTED)
+
     def _reboot(self, r: CommandRequest, source: Source) -> CommandOutcome:
         action = r.params[0]
         if action == 0.0 or math.isnan(action):
             return CommandOutcome(Result.ACCEPTED)
-        if action == 1.0:
+        if action in REBOOT_ACTIONS:
             outcome = self._server.vehicle.reboot()
             if outcome.ok:
                 self._state_changed()

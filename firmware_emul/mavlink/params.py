@@ -5,8 +5,11 @@ param_index 0..N-1 (the store's sorted order), paced PARAMS_PER_UPDATE per updat
 paces them (a GCS re-requests any it missed with PARAM_REQUEST_READ). PARAM_REQUEST_READ: by
 param_index when it is >= 0, else by name. PARAM_SET: range-checked by the store; the stored
 value is echoed as PARAM_VALUE to every link (a refused set echoes the unchanged value and sends
-a STATUSTEXT with the reason). Integer parameters travel C-cast to float with param_type
-MAV_PARAM_TYPE_INT32, floats as MAV_PARAM_TYPE_REAL32 (ArduPilot's convention).
+a STATUSTEXT with the reason) and, as ArduPilot's set_and_save, written to the instance's
+parameter store at once (a store that cannot be written is reported in a STATUSTEXT and counted
+under ``param_store_failed``; the value stays set for this run). Integer parameters travel
+C-cast to float with param_type MAV_PARAM_TYPE_INT32, floats as MAV_PARAM_TYPE_REAL32
+(ArduPilot's convention).
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from collections import deque
 from typing import TYPE_CHECKING
 
 from firmware_emul.mavlink.dialect import MAVLinkMessage
-from firmware_emul.vehicle.params import ParamError
+from firmware_emul.vehicle.params import ParamError, ParamValue
 
 if TYPE_CHECKING:
     from firmware_emul.mavlink.server import Handler, MavlinkServer, Source
@@ -91,11 +94,24 @@ class ParamService:
             self._server.statustext(MAV_SEVERITY_WARNING, f"Param {name!r} not found", source)
             return
         try:
-            store.set(name, float(message.param_value))
+            value = store.set(name, float(message.param_value))
         except ParamError as exc:
             self._server.stats["param_set_refused"] += 1
             self._server.statustext(MAV_SEVERITY_WARNING, str(exc), source)
+        else:
+            self._save(name, value, source)
         self._server.send(self.param_value(store.index_of(name)))
+
+    def _save(self, name: str, value: ParamValue, source: Source) -> None:
+        storage = self._server.param_storage
+        if storage is None:
+            return
+        try:
+            storage.record(name, value)
+        except OSError as exc:
+            self._server.stats["param_store_failed"] += 1
+            self._server.statustext(MAV_SEVERITY_WARNING,
+                                    f"Param {name} not stored: {exc.strerror}", source)
 
 
 def _name(param_id: object) -> str:

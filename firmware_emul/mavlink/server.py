@@ -34,6 +34,7 @@ from firmware_emul.mavlink.params import ParamService
 from firmware_emul.mavlink.signing import SigningService, load_signing_file
 from firmware_emul.mavlink.streams import StreamService
 from firmware_emul.mavlink.tlog import TlogWriter
+from firmware_emul.vehicle.param_storage import ParamStorage
 from firmware_emul.vehicle.params import ParamStore
 from firmware_emul.vehicle_api import Telemetry, VehicleApi
 
@@ -83,16 +84,20 @@ class MavlinkServer:
             when it exists and no ``signing_key`` is given; the key and the signing clock are
             stored in it (signing.py)
         logs: the vehicle's onboard logger, for log download (None: no onboard log)
+        param_storage: the instance's persistent parameters: a PARAM_SET is stored there and
+            MAV_CMD_PREFLIGHT_STORAGE resets it (None: nothing is kept, the reset is refused)
     """
 
     def __init__(self, vehicle: VehicleApi, params: ParamStore, links: Sequence[Link],
                  sysid: int, tlog: TlogWriter | None = None, signing_key: bytes | None = None,
                  signing_key_file: str | None = None,
-                 logs: OnboardLogger | None = None) -> None:
+                 logs: OnboardLogger | None = None,
+                 param_storage: ParamStorage | None = None) -> None:
         if isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 255:
             raise ValueError(f"sysid must be an integer in 1..255, got {sysid!r}")
         self.vehicle = vehicle
         self.params = params
+        self.param_storage = param_storage
         self.links: tuple[Link, ...] = tuple(links)
         self.sysid = sysid
         self.tlog = tlog

@@ -126,7 +126,7 @@ def _launch(tmp_dir: Path, instance: int, out_ports: tuple[int, ...], speedup: s
             "--dataflash-dir", str(tmp_dir / f"logs-{instance}"), *extra]
     with open(log_path, "w") as log:
         process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=log, text=True,
-                                   env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                                   cwd=tmp_dir, env=dict(os.environ, PYTHONUNBUFFERED="1"))
     lines: list[str] = []
     got_ready = threading.Event()
 
