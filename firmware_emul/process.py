@@ -30,6 +30,7 @@ from firmware_emul.vehicle.param_storage import ParamSources, ParamStorage
 from sitl.compiled import build_mode
 from sitl.link.codec import Hello, LinkError, PeerBye, hello_problem
 from sitl.link.shm import ShmFirmwareLink, segment_path
+from sitl.link.stopping import stop_requests_held
 from sitl.link.udp import (
     DEFAULT_SILENCE_TIMEOUT_S,
     Address,
@@ -217,10 +218,11 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
         reason = "firmware interrupted"
         return EXIT_INTERRUPTED
     finally:
-        if server is not None:
-            server.close()
-        firmware.close()
-        link.close(reason)
+        with stop_requests_held():
+            if server is not None:
+                server.close()
+            firmware.close()
+            link.close(reason)
 
 
 def _serve(firmware: Firmware, link: UdpFirmwareLink | ShmFirmwareLink, server: MavlinkServer,

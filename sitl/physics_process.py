@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Protocol, TextIO
 
 from sitl.link.codec import Hello, LinkError, PeerBye, PeerSilent
+from sitl.link.stopping import stop_requests_held
 from sitl.lockstep import Lockstep
 from sitl.replay import OUTPUT_COLUMNS
 from sitl.samples import ActuatorFrame, SensorFrame
@@ -156,4 +157,5 @@ def run_physics(config: WorldConfig, link: PhysicsLink, duration_s: float | None
     finally:
         if truth is not None:
             truth.close()
-        link.close(bye_reason)
+        with stop_requests_held():
+            link.close(bye_reason)
