@@ -40,12 +40,19 @@ def free_udp_port() -> int:
 @pytest.fixture(scope="module")
 def url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """A vehicle at speedup 5 sending to udpin:127.0.0.1:PORT, in a temporary working
-    directory (its parameter store starts empty)."""
+    directory (its parameter store starts empty).
+
+    Each step of a test is its own `gcs` process, and the vehicle's clock runs on while the next
+    one starts (slowly, on a loaded machine), so nothing the vehicle does by itself after a
+    simulated delay may fall between two steps: DISARM_DELAY 0 keeps an armed vehicle on the
+    ground armed until `takeoff` comes (the default 10 s would be 2 s of wall time here)."""
     port = free_udp_port()
+    work_dir = tmp_path_factory.mktemp("sitl")
+    (work_dir / "steps.parm").write_text("DISARM_DELAY 0\n")
     proc = subprocess.Popen([sys.executable, "-m", "sitl", "--instance", INSTANCE, "--speedup",
-                             "5", "--out", f"udp:127.0.0.1:{port}"],
+                             "5", "--out", f"udp:127.0.0.1:{port}", "--params", "steps.parm"],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                            cwd=tmp_path_factory.mktemp("sitl"))
+                            cwd=work_dir)
     ready: list[str] = []
     reader = threading.Thread(target=lambda: ready.append(proc.stdout.readline()), daemon=True)
     reader.start()
