@@ -3,8 +3,10 @@
 Every subcommand is added by a `register(subparsers)` function (this file's `register_*` and
 the `register` of each module in `SUBCOMMAND_MODULES`): it adds its parser and
 `set_defaults(run=...)`, a callable taking the parsed arguments and returning the exit
-status. `--connect URL` and `--timeout S` are accepted before or after the subcommand and are
-always present in the arguments (`args.connect`, `args.timeout`).
+status. `--connect URL`, `--sysid N` and `--timeout S` are accepted before or after the
+subcommand and are always present in the arguments (`args.connect`, `args.sysid`,
+`args.timeout`). A command that talks to a vehicle first says which on stderr:
+`gcs: vehicle sysid N on URL`.
 
 Exit status: 0 done; 1 no vehicle heartbeat, a timeout or a refusal (the vehicle's reason is
 printed); 2 a bad flag or value, or a malformed input file (one line naming it).
@@ -162,14 +164,28 @@ def common_options() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--connect", type=url_arg, default=argparse.SUPPRESS, metavar="URL",
                         help="pymavlink connection URL")
+    common.add_argument("--sysid", type=sysid_arg, default=argparse.SUPPRESS, metavar="N",
+                        help="the vehicle's MAVLink system id")
     common.add_argument("--timeout", type=positive_float, default=argparse.SUPPRESS,
                         metavar="S", help="seconds to wait for the heartbeat and each answer")
     return common
 
 
+def sysid_arg(text: str) -> int:
+    """A MAVLink system id, 1..255."""
+    value = positive_int(text)
+    if value > 255:
+        raise argparse.ArgumentTypeError(f"a MAVLink system id is 1..255: {text!r}")
+    return value
+
+
 def open_vehicle(args: argparse.Namespace) -> Vehicle:
-    """Connect as `--connect` / `--timeout` say (NoHeartbeat when no vehicle answers)."""
-    return connect(args.connect, timeout=args.timeout)
+    """Connect as `--connect` / `--sysid` / `--timeout` say (NoHeartbeat when no vehicle, or
+    not the one asked for, answers) and say on stderr which vehicle it is."""
+    vehicle = connect(args.connect, timeout=args.timeout, sysid=args.sysid)
+    print(f"gcs: vehicle sysid {vehicle.target_system} on {args.connect}", file=sys.stderr,
+          flush=True)
+    return vehicle
 
 
 def progress_printer(label: str, stream=None) -> Callable[[int, int], None]:
@@ -603,6 +619,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="print the version and whether this run is compiled or pure Python")
     parser.add_argument("--connect", type=url_arg, default=DEFAULT_URL, metavar="URL",
                         help=f"pymavlink connection URL (default {DEFAULT_URL})")
+    parser.add_argument("--sysid", type=sysid_arg, default=None, metavar="N",
+                        help="talk to the vehicle with this MAVLink system id (1 + its "
+                        "instance) when several send to the same port (default: the first "
+                        "heard)")
     parser.add_argument("--timeout", type=positive_float, default=10.0, metavar="S",
                         help="seconds to wait for the vehicle's heartbeat and for each "
                              "answer (default 10)")

@@ -96,6 +96,8 @@ def ok(*args: str, url: str) -> str:
     (["fail", "ENGINE", "OFF"], "'ENGINE'"),
     (["fail", "MOTOR", "OFF", "--instance", "-1"], "--instance"),
     (["--connect", "udpin:127.0.0.1:99999", "arm"], "99999"),
+    (["--sysid", "256", "arm"], "'256'"),
+    (["arm", "--sysid", "0"], "'0'"),
     (["arm", "--connect", "/no/such/device"], "/no/such/device"),
 ])
 def test_bad_flag_or_value_is_one_line_and_exit_2(args, named, capsys):
@@ -125,7 +127,8 @@ def test_flight_refused_arm_guided_arm_takeoff_watch_goto_attitude_land(url):
     assert ok("mode", "LAND", url=url) == "mode LAND\n"
     refused = gcs("arm", url=url)
     assert refused.returncode == 1
-    assert refused.stderr == "gcs: arm refused: FAILED: Arm: Mode not armable\n"
+    assert refused.stderr == (f"gcs: vehicle sysid {1 + int(INSTANCE)} on {url}\n"
+                              "gcs: arm refused: FAILED: Arm: Mode not armable\n")
 
     assert ok("mode", "guided", url=url) == "mode GUIDED\n"
     assert ok("arm", "--retry-for", "30", url=url) == "armed\n"
@@ -154,6 +157,31 @@ def test_flight_refused_arm_guided_arm_takeoff_watch_goto_attitude_land(url):
     assert abs(float(held.split()[6]) - 5.0) < 2.0
 
     assert ok("land", "--within", "60", url=url) == "landed and disarmed\n"
+
+
+def test_sysid_chooses_among_vehicles_sharing_a_port(url, tmp_path):
+    """A second vehicle sends to the same UDP port: --sysid talks to either, and each `gcs`
+    says which vehicle it talks to."""
+    from gcs_tools.pytest_plugin import free_instance
+
+    other = free_instance(55)
+    port = url.rsplit(":", 1)[1]
+    proc = subprocess.Popen([sys.executable, "-m", "sitl", "--instance", str(other), "--out",
+                             f"udp:127.0.0.1:{port}"], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True, cwd=tmp_path)
+    try:
+        assert proc.stdout.readline().startswith("READY")
+        for sysid in (1 + int(INSTANCE), 1 + other):
+            done = gcs("--sysid", str(sysid), "param", "get", "SYSID_THISMAV", url=url)
+            assert done.returncode == 0, done.stderr
+            assert done.stdout == f"SYSID_THISMAV {sysid}\n"
+            assert done.stderr == f"gcs: vehicle sysid {sysid} on {url}\n"
+        absent = gcs("--sysid", "200", "--timeout", "2", "arm", url=url)
+        assert absent.returncode == 1
+        assert absent.stderr == f"gcs: no heartbeat from system 200 on {url} within 2 s\n"
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
 
 
 def test_watch_exits_0_on_ctrl_c(url):
