@@ -83,7 +83,8 @@ def register(subparsers) -> argparse.ArgumentParser:
         "same scenario and seed give the same truth.csv) or, with --connect, on a running "
         "vehicle; print a summary, write JUnit XML; exit 1 if any check failed.")
     p.add_argument("scenarios", nargs="+", metavar="SCENARIO.toml")
-    p.add_argument("--junit", metavar="FILE", help="write JUnit XML (one testcase per check)")
+    p.add_argument("--junit", type=argtypes.output_file, metavar="FILE",
+                   help="write JUnit XML (one testcase per check; the path is checked first)")
     p.add_argument("--log", metavar="DIR", help="keep truth.csv and flight.tlog in DIR "
                    "(DIR/<scenario> when flying several)")
     p.add_argument("--seed", type=argtypes.seed, help="override [vehicle] seed")
@@ -148,7 +149,11 @@ def run_fly(args: argparse.Namespace, out: TextIO | None = None) -> int:
         if not flight.ok:
             status = 1
     if args.junit:
-        write_junit(args.junit, flights)
+        try:
+            write_junit(args.junit, flights)
+        except OSError as exc:
+            print(f"gcs fly: cannot write {args.junit}: {exc.strerror or exc}", file=sys.stderr)
+            return 1
     return status
 
 

@@ -27,8 +27,13 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from sitl import argtypes
 from sitl.frames import euler_paper_to_ned
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 NEEDED = ("t", "z", "phi", "theta", "psi", "w1", "w2", "w3", "w4")
 
@@ -162,6 +167,12 @@ def _pyplot():
     return plt
 
 
+def _save(fig: Figure, out: str | Path) -> None:
+    """Write the figure to ``out``, creating its missing folders."""
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+
+
 def plot_run(log: TruthLog, out: str | Path, paper: bool = False) -> None:
     """One run: Euler angles (figs 5-7), rotors 2-4 (fig 8), rotors 1-3 (fig 9), altitude."""
     plt = _pyplot()
@@ -184,7 +195,7 @@ def plot_run(log: TruthLog, out: str | Path, paper: bool = False) -> None:
     for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    _save(fig, out)
     plt.close(fig)
 
 
@@ -214,7 +225,7 @@ def plot_comparison(a: TruthLog, b: TruthLog, out: str | Path, paper: bool = Fal
     axes[2][0].set_xlabel("t [s]")
     axes[2][1].set_xlabel("t [s]")
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    _save(fig, out)
     plt.close(fig)
 
 
@@ -237,7 +248,8 @@ def register(subparsers) -> argparse.ArgumentParser:
         "figs 10-12.")
     p.add_argument("logs", nargs="+", metavar="LOG", help="one or two run folders, truth.csv "
                    "files or onboard .BIN logs")
-    p.add_argument("-o", "--output", required=True, metavar="FILE.png")
+    p.add_argument("-o", "--output", type=argtypes.output_file, required=True,
+                   metavar="FILE.png")
     p.add_argument("--paper", action="store_true",
                    help="the paper's frames and units (phi, theta, psi of FLU/NWU in rad)")
     p.add_argument("--window", type=_window, metavar="T0,T1", help="only t in [T0, T1] [s]")
@@ -257,9 +269,12 @@ def run_plot(args: argparse.Namespace) -> int:
             raise ValueError(f"--labels {args.labels!r}: one name per LOG_DIR")
     logs = [read_log(path, label, args.window)
             for path, label in zip(args.logs, labels, strict=True)]
-    if len(logs) == 1:
-        plot_run(logs[0], args.output, args.paper)
-    else:
-        plot_comparison(logs[0], logs[1], args.output, args.paper)
+    try:
+        if len(logs) == 1:
+            plot_run(logs[0], args.output, args.paper)
+        else:
+            plot_comparison(logs[0], logs[1], args.output, args.paper)
+    except OSError as exc:
+        raise ValueError(f"cannot write {args.output}: {exc.strerror or exc}") from None
     print(f"gcs plot: wrote {args.output}")
     return 0

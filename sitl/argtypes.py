@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 
 
 def _number(text: str) -> float:
@@ -84,3 +85,28 @@ def address(text: str) -> tuple[str, int]:
     if not host or number is None or not 1 <= number <= 65535:
         raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT with a port in 1..65535")
     return host, number
+
+
+def output_file(text: str) -> str:
+    """The path of a file to write, checked before any work starts: it is not a folder, and
+    it can be written (an existing file) or created (the nearest existing folder above it is
+    writable; the tool creates the folders missing in between). Nothing is created here."""
+    if not text:
+        raise argparse.ArgumentTypeError("an output file name is needed, got ''")
+    path = os.path.abspath(text)
+    folder = os.path.dirname(path)
+    while not os.path.exists(folder):
+        folder = os.path.dirname(folder)
+    if os.path.isdir(path):
+        problem = "it is a folder"
+    elif os.path.exists(path):
+        problem = None if os.access(path, os.W_OK) else "the file is not writable"
+    elif not os.path.isdir(folder):
+        problem = f"{folder!r} is not a folder"
+    elif not os.access(folder, os.W_OK | os.X_OK):
+        problem = f"folder {folder!r} is not writable"
+    else:
+        problem = None
+    if problem is None:
+        return text
+    raise argparse.ArgumentTypeError(f"cannot write {text!r}: {problem}")

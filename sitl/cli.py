@@ -99,6 +99,10 @@ def _replay(args: argparse.Namespace) -> int:
                 f"known: {', '.join(sorted(known))}"
             )
     additions = _split_names(args.additions)
+    try:
+        argtypes.output_file(args.out)
+    except argparse.ArgumentTypeError as exc:
+        raise UsageError(f"--out: {exc}") from None
     rows = read_schedule(args.schedule)
     model = make_model(args.dynamics, PAPER, without)
     if additions:
@@ -115,7 +119,10 @@ def _replay(args: argparse.Namespace) -> int:
         runner = World(config)
     else:
         runner = PureModelRunner(model)
-    n = write_states(args.out, replay(runner, rows, args.dt))
+    try:
+        n = write_states(args.out, replay(runner, rows, args.dt))
+    except OSError as exc:
+        raise UsageError(f"--out: cannot write {args.out!r}: {exc.strerror or exc}") from None
     print(f"replayed {n} rows ({rows[-1].t - rows[0].t:g} s) -> {args.out}")
     return 0
 

@@ -124,8 +124,10 @@ class PureModelRunner:
 
 
 def write_states(path: str | Path, rows: Iterator[tuple[float, ...]]) -> int:
-    """Write output rows as CSV with shortest round-trip float text; return the row count."""
+    """Write output rows as CSV with shortest round-trip float text (creating the missing
+    folders of ``path``); return the row count."""
     n = 0
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as out:
         out.write(",".join(OUTPUT_COLUMNS) + "\n")
         for row in rows:

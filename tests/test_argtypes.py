@@ -38,3 +38,23 @@ def test_accepted(fn, text, value):
 def test_refused_with_the_value_named(fn, text, message):
     with pytest.raises(argparse.ArgumentTypeError, match=message):
         fn(text)
+
+
+def test_output_file_is_checked_without_creating_anything(tmp_path):
+    import os
+
+    from sitl.argtypes import output_file
+
+    assert output_file(str(tmp_path / "new" / "deeper" / "out.csv")).endswith("out.csv")
+    assert not (tmp_path / "new").exists()
+    (tmp_path / "a-file").write_text("")
+    for path, problem in [(tmp_path, "it is a folder"),
+                          (tmp_path / "a-file" / "x.csv", "is not a folder"),
+                          ("", "an output file name is needed")]:
+        with pytest.raises(argparse.ArgumentTypeError, match=problem):
+            output_file(str(path))
+    if os.geteuid() != 0:  # root writes anywhere
+        locked = tmp_path / "locked"
+        locked.mkdir(mode=0o500)
+        with pytest.raises(argparse.ArgumentTypeError, match="is not writable"):
+            output_file(str(locked / "x.csv"))

@@ -490,3 +490,15 @@ within = 3.0
     flight = fly(s)
     assert flight.ok, [(r.step.label, r.outcome, r.message) for r in flight.results]
     assert "40 SET_ATTITUDE_TARGET at 20 Hz" in flight.results[4].message
+
+
+def test_an_unwritable_junit_path_is_refused_before_flying(tmp_path):
+    path = tmp_path / "hover.toml"
+    path.write_text(scenario(""))
+    (tmp_path / "a-file").write_text("")
+    report = tmp_path / "a-file" / "report.xml"
+    done = subprocess.run([sys.executable, "-m", "gcs_tools", "fly", str(path), "--junit",
+                           str(report)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and done.stdout == ""  # no flight started
+    assert done.stderr == (f"gcs: error: argument --junit: cannot write '{report}': "
+                           f"'{report.parent}' is not a folder\n")

@@ -130,3 +130,12 @@ def test_picture_of_an_onboard_log_beside_a_truth_log(tmp_path):
     out = tmp_path / "both.png"
     assert run([str(ground_bin(tmp_path)), str(tmp_path / "truth"), "-o", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_an_unwritable_output_is_refused_before_reading_the_logs(tmp_path, capsys):
+    (tmp_path / "a-file").write_text("")
+    bad = tmp_path / "a-file" / "x.png"
+    with pytest.raises(SystemExit) as caught:  # at parsing: the (absent) log is never read
+        run([str(tmp_path / "no-such-log"), "-o", str(bad)])
+    assert caught.value.code == 2
+    assert f"cannot write '{bad}': '{bad.parent}' is not a folder" in capsys.readouterr().err

@@ -164,3 +164,16 @@ def test_with_additions_changes_the_flight(tmp_path, capsys):
     assert main(["replay", src, "--out", str(tmp_path / "x.csv"), "--with", "wind",
                  "--wind", "fast"]) == 2
     assert "--wind 'fast'" in capsys.readouterr().err
+
+
+def test_an_unwritable_out_is_one_line_before_the_replay(tmp_path, capsys):
+    src = write(tmp_path / "m.csv", "t,w1,w2,w3,w4\n0,1,1,1,1\n")
+    (tmp_path / "a-file").write_text("")
+    out = tmp_path / "a-file" / "s.csv"
+    assert main(["replay", src, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"sitl replay: error: --out: cannot write '{out}': "
+                   f"'{out.parent}' is not a folder\n")
+    assert not (tmp_path / "s.csv").exists()
+    assert main(["replay", src, "--out", str(tmp_path)]) == 2
+    assert "it is a folder" in capsys.readouterr().err
