@@ -1,4 +1,4 @@
-"""Stop requests (SIGINT, SIGTERM) that arrive while a link closes are held and dropped, so
+"""Stop requests (SIGINT, SIGTERM) that arrive while a link closes are dropped, so
 Ctrl-C never prints a KeyboardInterrupt traceback from the closing code; outside the block the
 process's handler runs as before."""
 
@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import os
 import signal
+import threading
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -38,10 +40,25 @@ def test_signals_during_the_block_are_dropped_and_the_handler_works_after(
     assert closed == ["bye sent"]
     with pytest.raises(Interrupted):
         os.kill(os.getpid(), signal.SIGTERM)
-        signal.sigtimedwait(set(), 0)  # a point where the handler runs
+        time.sleep(0.01)  # the handler runs at the latest here
 
 
-def test_an_exception_in_the_block_still_restores_the_mask(raising_handler: None) -> None:
+def test_a_background_thread_does_not_let_a_stop_request_through(raising_handler: None) -> None:
+    idle = threading.Event()
+    other = threading.Thread(target=idle.wait, daemon=True)  # the OS may pick it for a signal
+    other.start()
+    try:
+        with stop_requests_held():
+            for _ in range(20):
+                os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)
+    finally:
+        idle.set()
+        other.join()
+
+
+def test_an_exception_in_the_block_still_restores_the_handlers(raising_handler: None) -> None:
+    before = signal.getsignal(signal.SIGTERM)
     with pytest.raises(ValueError), stop_requests_held():
         raise ValueError("close failed")
-    assert signal.SIGTERM not in signal.pthread_sigmask(signal.SIG_BLOCK, set())
+    assert signal.getsignal(signal.SIGTERM) is before
