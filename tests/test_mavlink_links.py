@@ -110,3 +110,16 @@ def test_tlog_readable_by_pymavlink(tmp_path) -> None:
     assert ("HEARTBEAT", 1) in kinds and ("ATTITUDE", 1) in kinds
     assert stamps == sorted(stamps)
     assert TLOG_EPOCH_US / 1e6 <= stamps[0] and stamps[-1] <= TLOG_EPOCH_US / 1e6 + 2.0
+
+
+def test_a_taken_tcp_port_is_one_line_naming_it() -> None:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as holder:
+        holder.bind(("127.0.0.1", 0))
+        holder.listen()
+        port = holder.getsockname()[1]
+        with pytest.raises(OSError) as err:
+            TcpServerLink(("127.0.0.1", port))
+    assert str(err.value) == (f"cannot listen on TCP 127.0.0.1:{port}: Address already in use "
+                              "(another vehicle on this instance?)")

@@ -186,7 +186,12 @@ class TcpServerLink:
         self._listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self._listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self._listener.setblocking(False)
-        self._listener.bind(bind)
+        try:
+            self._listener.bind(bind)
+        except OSError as error:
+            self._listener.close()
+            raise OSError(f"cannot listen on TCP {bind[0]}:{bind[1]}: {error.strerror} "
+                          "(another vehicle on this instance?)") from None
         self._listener.listen(8)
         host, port = self._listener.getsockname()[:2]
         self.name = f"tcp:{host}:{port}"
