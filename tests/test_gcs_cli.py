@@ -360,4 +360,6 @@ def test_fail_injects_and_clears_a_failure_through_the_sim_parameters(url):
     assert ok("fail", "MOTOR", "OK", url=url) == "MOTOR: failure cleared\n"
     refused = gcs("fail", "GPS", "WRONG", url=url)
     assert refused.returncode == 1
-    assert refused.stderr.startswith("gcs: inject failure GPS WRONG refused: UNSUPPORTED")
+    said, reason = refused.stderr.splitlines()[:2]
+    assert said == f"gcs: vehicle sysid {1 + int(INSTANCE)} on {url}"
+    assert reason.startswith("gcs: inject failure GPS WRONG refused: UNSUPPORTED")
