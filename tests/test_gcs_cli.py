@@ -1,5 +1,6 @@
 """The `gcs` command line against a real vehicle: `sitl` and every `gcs` as subprocesses on
-loopback (instance 64, an extra UDP target on a free port; never the default ports)."""
+loopback (the first free instance from 64, an extra UDP target on a free port; never the
+default ports)."""
 
 from __future__ import annotations
 
@@ -27,8 +28,9 @@ from gcs_tools.connection import (
     mode_number,
 )
 from gcs_tools.missionfiles import parse_plan, read_mission
+from gcs_tools.pytest_plugin import free_instance
 
-INSTANCE = "64"
+INSTANCE = str(free_instance(64))  # the shared vehicle's instance: the first free one from 64
 
 
 def free_udp_port() -> int:
@@ -162,8 +164,6 @@ def test_flight_refused_arm_guided_arm_takeoff_watch_goto_attitude_land(url):
 def test_sysid_chooses_among_vehicles_sharing_a_port(url, tmp_path):
     """A second vehicle sends to the same UDP port: --sysid talks to either, and each `gcs`
     says which vehicle it talks to."""
-    from gcs_tools.pytest_plugin import free_instance
-
     other = free_instance(55)
     port = url.rsplit(":", 1)[1]
     proc = subprocess.Popen([sys.executable, "-m", "sitl", "--instance", str(other), "--out",
