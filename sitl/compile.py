@@ -68,8 +68,8 @@ def build(root: Path = SOURCE_ROOT, modules: Sequence[str] = HOT_MODULES,
         command.build_temp = str(work / "obj")
         command.parallel = jobs
         command.ensure_finalized()
-        (directory).mkdir(parents=True, exist_ok=True)
-        (directory / "manifest.json").unlink(missing_ok=True)
+        shutil.rmtree(directory, ignore_errors=True)  # no module of an older build is left
+        directory.mkdir(parents=True)
         command.run()
         files = {ext.name: Path(command.get_ext_filename(ext.name)) for ext in extensions}
     finally:

@@ -138,11 +138,13 @@ def read_manifest(directory: Path) -> dict[str, object] | None:
 
 def stale_sources(manifest: dict[str, object], modules: Sequence[str],
                   root: Path = SOURCE_ROOT) -> list[str]:
-    """The modules whose source differs from the one compiled (or that were not compiled)."""
+    """The modules whose source differs from the one compiled, that were not compiled, or that
+    the build compiled but ``modules`` no longer lists (the whole group is then stale)."""
     built = manifest.get("sources")
     built = built if isinstance(built, dict) else {}
     current = source_digests(modules, root)
-    return [m for m in modules if built.get(m) != current[m]]
+    dropped = sorted(set(built) - set(modules))
+    return [m for m in modules if built.get(m) != current[m]] + dropped
 
 
 class CompiledFinder(importlib.abc.MetaPathFinder):

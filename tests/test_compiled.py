@@ -132,3 +132,13 @@ def test_without_a_c_compiler_the_build_says_so_and_the_sources_run(
     out = capsys.readouterr().out.strip().splitlines()
     assert out == ["hornet: no C compiler found: the interpreted sources run (pure Python)"]
     assert compiled.read_manifest(compiled.build_dir(tmp_path)) is None
+
+
+def test_a_module_dropped_from_the_list_makes_the_build_stale(tmp_path: Path) -> None:
+    (tmp_path / "sitl").mkdir()
+    for name in ("frames", "params"):
+        shutil.copy(ROOT / "sitl" / f"{name}.py", tmp_path / "sitl" / f"{name}.py")
+    both = ["sitl.frames", "sitl.params"]
+    manifest = {"sources": compiled.source_digests(both, tmp_path), "files": {}}
+    assert compiled.stale_sources(manifest, both, tmp_path) == []
+    assert compiled.stale_sources(manifest, ["sitl.frames"], tmp_path) == ["sitl.params"]
