@@ -44,6 +44,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from gcs_tools.cli import positive_int
 from gcs_tools.metrics import (
     METRICS,
     SERIES_COLUMNS,
@@ -559,20 +560,10 @@ def fly_all(runs: Sequence[RunSpec], folder: SweepDir, fleet: Any,
 def add_fleet_options(p: argparse.ArgumentParser) -> None:
     """``--workers N`` / ``--scheduler tcp://HOST:PORT`` (one of them)."""
     group = p.add_mutually_exclusive_group()
-    group.add_argument("--workers", type=_positive_int, metavar="N",
+    group.add_argument("--workers", type=positive_int, metavar="N",
                        help="local worker processes (default: the number of cores)")
     group.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                        help="fly on the Dask cluster of this scheduler")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0: {text!r}")
-    return value
 
 
 def register(subparsers) -> argparse.ArgumentParser:
