@@ -28,8 +28,8 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO_ROOT))
 
 from firmware_emul.logger.onboard import MASK_LOG_ATTITUDE_FAST, MASK_LOG_PID  # noqa: E402
-from firmware_emul.sim import InProcessSim  # noqa: E402
 from firmware_emul.vehicle.modes import Mode  # noqa: E402
+from sitl.simulation import InProcessSim  # noqa: E402
 
 
 def best_us(fn: Callable[[], None], calls: int, repeats: int) -> float:

@@ -42,9 +42,9 @@ if str(REPO_ROOT) not in sys.path:  # run as a script from a checkout: import th
     sys.path.insert(0, str(REPO_ROOT))
 
 from firmware_emul.firmware import Firmware  # noqa: E402
-from firmware_emul.sim import InProcessSim  # noqa: E402
 from firmware_emul.vehicle.modes import Mode  # noqa: E402
 from sitl.samples import SensorFrame  # noqa: E402
+from sitl.simulation import InProcessSim  # noqa: E402
 
 CPU_CLOCK = time.process_time  # this process's CPU time: other processes' load does not count
 EXCHANGE_US = 2000  # one lockstep exchange [us] (500 Hz)

@@ -44,8 +44,8 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 if str(REPO_ROOT) not in sys.path:  # run as a script from a checkout: import the tree's sitl
     sys.path.insert(0, str(REPO_ROOT))
 
-from sitl.dynamics import make_model  # noqa: E402
-from sitl.params import PAPER, QuadParams  # noqa: E402
+from sitl.physics.dynamics import make_model  # noqa: E402
+from sitl.physics.params import PAPER, QuadParams  # noqa: E402
 
 DT_S = 0.001  # physics step [s]
 TARGET_RATIO = 50.0  # whole-process steps/s over RotorPy steps/s (the figure)

@@ -109,8 +109,8 @@ def full_stack(seconds: float, instance: int, with_gcs: bool, speedup: str = "ma
 
 
 def in_process(seconds: float) -> dict:
-    from firmware_emul.sim import InProcessSim
     from firmware_emul.vehicle.modes import Mode
+    from sitl.simulation import InProcessSim
 
     sim = InProcessSim()
     fw = sim.firmware

@@ -65,8 +65,8 @@ def param_assignment(text: str) -> tuple[str, float]:
 
 
 def wind_text(text: str) -> str:
-    """``SPEED,FROM_DEG[,VERTICAL]`` of ``--wind`` (sitl.wind.parse_wind), kept as text."""
-    from sitl.wind import parse_wind
+    """``SPEED,FROM_DEG[,VERTICAL]`` of ``--wind`` (sitl.physics.wind.parse_wind), kept as text."""
+    from sitl.physics.wind import parse_wind
 
     try:
         parse_wind(text)

@@ -40,7 +40,7 @@ from gcs_tools.scenario import (
 )
 
 if TYPE_CHECKING:
-    from firmware_emul.sim import InProcessSim
+    from sitl.simulation import InProcessSim
 
 ALT_REACHED_M = 0.1
 """The altitude error of a leg counts from the first sample within this of the target [m]

@@ -5,7 +5,7 @@ One run: the Euler angles (the paper's figs 5-7), the rotor speeds in the pairs 
 (figs 8 and 9) and the altitude. Two runs: the comparison of figs 10-12, each Euler angle of
 both runs on one axis (e.g. with and without eq (52), "WGE"), and their difference.
 
-truth.csv (sitl.physics_process / gcs fly ``--log``) holds the state in the paper's frames:
+truth.csv (sitl.physics.process / gcs fly ``--log``) holds the state in the paper's frames:
 Euler angles phi, theta, psi of BF = FLU w.r.t. EF = NWU [rad], z up [m], rotor speeds
 [rad/s]. By default the angles are drawn as MAVLink reports them (roll, pitch, yaw of FRD
 w.r.t. NED, degrees: pitch = -theta, yaw = -psi, sitl.frames); ``--paper`` draws the paper's

@@ -2,7 +2,7 @@
 
 Two vehicles:
 
-- ``InProcessVehicle``: the runner builds its own vehicle (firmware_emul.sim.InProcessSim) and
+- ``InProcessVehicle``: the runner builds its own vehicle (sitl.simulation.InProcessSim) and
   steps it itself, one lockstep exchange (2 ms of simulated time) per tick. Its MAVLink server
   has one link, a ``MemoryLink``: what the runner sends is read by the server at the next
   exchange and what the server sends is read by the runner after that exchange, with no
@@ -66,7 +66,7 @@ from gcs_tools.scenario import (
 )
 
 if TYPE_CHECKING:
-    from firmware_emul.sim import InProcessSim
+    from sitl.simulation import InProcessSim
 
 RETRY_S = 1.0
 """A command without an ACCEPTED answer is sent again after this long [s]."""
@@ -231,10 +231,10 @@ class SpeedupPacer:
 
 def world_config_of(spec: VehicleSpec):
     """The sitl WorldConfig of a ``[vehicle]`` table (validated by gcs_tools.scenario)."""
-    from sitl.disturbances import parse_impulse
     from sitl.geodesy import DEFAULT_HOME, parse_home
-    from sitl.wind import parse_gust, parse_turbulence, parse_wind
-    from sitl.world import ADDITIONS, WorldConfig, parse_additions
+    from sitl.physics.disturbances import parse_impulse
+    from sitl.physics.wind import parse_gust, parse_turbulence, parse_wind
+    from sitl.physics.world import ADDITIONS, WorldConfig, parse_additions
 
     return WorldConfig(
         dynamics=spec.dynamics, without=frozenset(spec.without),
@@ -269,7 +269,7 @@ class InProcessVehicle:
 
     Args:
         spec: the scenario's ``[vehicle]`` table.
-        log_dir: where ``truth.csv`` (sitl.physics_process's columns and row format, every
+        log_dir: where ``truth.csv`` (sitl.physics.process's columns and row format, every
             10 ms), ``flight.tlog`` and the firmware's onboard DataFlash logs
             (``logs/NNNNNNNN.BIN``) go; None writes nothing.
         pace: called with the simulated time [s] after every exchange (a SpeedupPacer, or
@@ -282,8 +282,8 @@ class InProcessVehicle:
                  pace: Callable[[float], None] | None = None,
                  on_exchange: Callable[[InProcessSim], None] | None = None) -> None:
         from firmware_emul.mavlink.dialect import mavlink2
-        from firmware_emul.sim import InProcessSim
-        from sitl.physics_process import TRUTH_COLUMNS, TRUTH_PERIOD_US, truth_row
+        from sitl.physics.process import TRUTH_COLUMNS, TRUTH_PERIOD_US, truth_row
+        from sitl.simulation import InProcessSim
 
         self.link = MemoryLink()
         self.sim = InProcessSim(world=world_config_of(spec), params=param_store_of(spec),
@@ -331,9 +331,9 @@ class InProcessVehicle:
 
     def disturb(self, step: DisturbStep) -> None:
         """Start the step's impulse or gust now, in the world (a world event, not MAVLink;
-        sitl.world.World.add_impulse / add_gust switch the addition on if it was off)."""
-        from sitl.disturbances import Impulse
-        from sitl.wind import DiscreteGust, steady_wind
+        sitl.physics.world.World.add_impulse / add_gust switch the addition on if it was off)."""
+        from sitl.physics.disturbances import Impulse
+        from sitl.physics.wind import DiscreteGust, steady_wind
 
         world = self.sim.world
         start = world.time_s

@@ -201,8 +201,8 @@ class DisturbStep(Step):
     """``disturb = { ... }``: a world event starting when the step is reached.
 
     Either a body-frame impulse (``force`` [N] and/or ``torque`` [N m], BF = FLU as
-    sitl.disturbances) or a 1-cosine gust (``gust`` peak speed [m/s], ``from`` [deg, where it
-    comes from], ``vertical`` [m/s, + up]) over ``duration`` [s].
+    sitl.physics.disturbances) or a 1-cosine gust (``gust`` peak speed [m/s], ``from`` [deg,
+    where it comes from], ``vertical`` [m/s, + up]) over ``duration`` [s].
     """
 
     duration_s: float
@@ -244,8 +244,8 @@ class VehicleSpec:
         seed: seed of every random draw (sensor noise, turbulence), >= 0.
         speedup: simulated seconds per wall second; None = as fast as possible ("max").
         dynamics: ``paper`` or ``rigid-body``.
-        without: paper terms switched off (sitl.dynamics.TERMS).
-        additions: world additions (sitl.world.ADDITIONS); None = all.
+        without: paper terms switched off (sitl.physics.dynamics.TERMS).
+        additions: world additions (sitl.physics.world.ADDITIONS); None = all.
         params: firmware parameters set over the defaults (after ``params_file``).
         params_file: an ArduPilot .parm file, resolved against the scenario's folder.
         home: "LAT,LON,ALT,HDG" (sitl.geodesy.parse_home), None = the default home.
@@ -568,11 +568,11 @@ def _parse_expect(index: int, label: str, where: str, value: object,
 
 
 def _parse_vehicle(table: object, base: Path) -> VehicleSpec:
-    from sitl.disturbances import parse_impulse
-    from sitl.dynamics import TERMS, VARIANTS
     from sitl.geodesy import parse_home
-    from sitl.wind import parse_gust, parse_turbulence, parse_wind
-    from sitl.world import parse_additions
+    from sitl.physics.disturbances import parse_impulse
+    from sitl.physics.dynamics import TERMS, VARIANTS
+    from sitl.physics.wind import parse_gust, parse_turbulence, parse_wind
+    from sitl.physics.world import parse_additions
 
     t = _table("[vehicle]", table, _VEHICLE_KEYS)
     seed = t.get("seed", 0)
@@ -701,7 +701,7 @@ def with_overrides(scenario: Scenario, params: tuple[tuple[str, float], ...] = (
     built (gcs_tools.runner.param_store_of)."""
     from dataclasses import replace
 
-    from sitl.wind import parse_wind
+    from sitl.physics.wind import parse_wind
 
     spec = scenario.vehicle
     if wind is not None:

@@ -126,7 +126,7 @@ def check_params(assignments: Sequence[tuple[str, float]], option: str = "--set"
 
 
 def check_wind(text: str) -> str:
-    from sitl.wind import parse_wind
+    from sitl.physics.wind import parse_wind
 
     try:
         parse_wind(text)

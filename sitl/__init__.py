@@ -1,8 +1,14 @@
-"""Hornet SITL: the world of the quadrotor (dynamics, environment, sensor physics).
+"""Hornet SITL: the quadrotor vehicle, wired from its two sides.
 
-The dynamics are those of Gardecki, Giernacki, Goslinski and Kasinski, "An adequate
-mathematical model of four-rotor flying robot in the context of control simulations",
-eqs (1)-(51). Frames: body BF = FLU, earth EF = NWU (see ``sitl.frames``). SI units.
+- ``sitl.physics``: the world (dynamics, environment, sensor physics). Knows nothing of the
+  firmware.
+- ``firmware_emul`` (a package of its own): the emulated flight controller. Knows the world only
+  through the link's sensor frames.
+- Shared by both, below them: ``sitl.link`` (the versioned packet protocol), ``sitl.samples``
+  (the frames it carries), ``sitl.frames`` and ``sitl.geodesy`` (conventions, rotations, geodesy),
+  ``sitl.compiled`` (the compiled hot path), ``sitl.argtypes``.
+- Above both, the wiring: ``sitl.cli`` (the ``sitl`` command), ``sitl.launcher`` (the two
+  processes) and ``sitl.simulation`` (world and firmware stepped in one process).
 """
 
 __version__ = "0.1.0"

@@ -7,7 +7,7 @@
     sitl demo                     the paper's model flown open loop, printed
 
 Exit status: 0 on success, 2 on bad input (one line on stderr naming the problem); the
-vehicle and physics commands document their own (sitl.launcher, sitl.physics_process).
+vehicle and physics commands document their own (sitl.launcher, sitl.physics.process).
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from collections.abc import Sequence
 
 from sitl import argtypes
 from sitl.compiled import version_line
-from sitl.dynamics import TERMS, VARIANTS, make_model
-from sitl.params import PAPER
-from sitl.replay import (
+from sitl.physics.dynamics import TERMS, VARIANTS, make_model
+from sitl.physics.params import PAPER
+from sitl.physics.replay import (
     PureModelRunner,
     ScheduleError,
     ScheduleRow,
@@ -106,7 +106,7 @@ def _replay(args: argparse.Namespace) -> int:
     rows = read_schedule(args.schedule)
     model = make_model(args.dynamics, PAPER, without)
     if additions:
-        from sitl.world import World, WorldConfig, parse_additions
+        from sitl.physics.world import World, WorldConfig, parse_additions
 
         try:
             config = WorldConfig.for_replay(
@@ -213,10 +213,10 @@ def _gps_outage(text: str) -> tuple[float, float]:
 
 def world_config(args: argparse.Namespace):
     """The WorldConfig of parsed world options (UsageError naming a bad value)."""
-    from sitl.disturbances import parse_impulse
     from sitl.geodesy import DEFAULT_HOME, parse_home
-    from sitl.wind import parse_gust, parse_turbulence, parse_wind
-    from sitl.world import ADDITIONS, WorldConfig, parse_additions
+    from sitl.physics.disturbances import parse_impulse
+    from sitl.physics.wind import parse_gust, parse_turbulence, parse_wind
+    from sitl.physics.world import ADDITIONS, WorldConfig, parse_additions
 
     try:
         without = _split_names(args.without)
@@ -246,7 +246,7 @@ def _physics(args: argparse.Namespace) -> int:
     from sitl.link.codec import LinkError
     from sitl.link.shm import ShmPhysicsLink, segment_path
     from sitl.link.udp import UdpPhysicsLink, link_address
-    from sitl.physics_process import run_physics
+    from sitl.physics.process import run_physics
 
     def interrupt(signum, frame):
         raise KeyboardInterrupt

@@ -6,7 +6,7 @@ test can hold the implementation against the paper term by term.
 
 Frames: BF = FLU (x forward to rotor 1, y left to rotor 4, z up), EF = NWU. Angles in radians,
 rates in rad/s, rotor speeds in rad/s, SI units throughout. Parameters are passed as any object
-with the attributes of ``sitl.params.QuadParams`` (m, m_w, l, Ix, Iy, Iz, Iw, b, d, g).
+with the attributes of ``sitl.physics.params.QuadParams`` (m, m_w, l, Ix, Iy, Iz, Iw, b, d, g).
 
 State layouts match the models under test:
     paper:      (x, y, z, vx, vy, vz, phi, theta, psi, wx, wy, wz)

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sitl.atmosphere import RHO0_KGM3, Atmosphere, density_ratio, isa
+from sitl.physics.atmosphere import RHO0_KGM3, Atmosphere, density_ratio, isa
 
 # Geopotential altitude [m], pressure [Pa], temperature [K], density [kg/m^3]: the ICAO /
 # US 1976 standard atmosphere tabulated by geopotential altitude. (Tables by geometric

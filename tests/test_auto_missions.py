@@ -32,13 +32,13 @@ from firmware_emul.flight import (
     NAV_SPLINE_WAYPOINT,
     NAV_WAYPOINT,
 )
-from firmware_emul.sim import InProcessSim
 from firmware_emul.vehicle.modes import Mode
 from firmware_emul.vehicle.param_defs import default_store
 from firmware_emul.vehicle.params import ParamStore
 from firmware_emul.vehicle_api import MissionItem, Result
 from sitl.frames import wrap_pi
-from sitl.world import WorldConfig
+from sitl.physics.world import WorldConfig
+from sitl.simulation import InProcessSim
 
 MAV_FRAME_LOCAL_NED = 1
 DT = 0.1  # sampling step of the checks [s of simulated time]

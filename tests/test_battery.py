@@ -1,4 +1,4 @@
-"""Tests of sitl.battery: calibration, sag, Coulomb counting, brown-out, bad input."""
+"""Tests of sitl.physics.battery: calibration, sag, Coulomb counting, brown-out, bad input."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sitl.battery import LIPO_CELL_OCV, Battery, BatteryParams
-from sitl.params import PAPER
+from sitl.physics.battery import LIPO_CELL_OCV, Battery, BatteryParams
+from sitl.physics.params import PAPER
 
 RHO0 = 1.225  # ISA sea-level density [kg/m^3]
 DT = 0.001

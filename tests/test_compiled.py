@@ -68,7 +68,7 @@ def copy_tree_with_build(dest: Path) -> None:
     shutil.copytree(compiled.build_dir(ROOT), compiled.build_dir(dest))
 
 
-PROBE = ("import sitl.compiled as c, sitl.world as w; "
+PROBE = ("import sitl.compiled as c, sitl.physics.world as w; "
          "print(c.build_mode(), getattr(w, 'EDITED', False), w.__file__)")
 
 
@@ -80,20 +80,20 @@ def test_an_edited_source_runs_interpreted_until_it_is_compiled_again(tmp_path: 
     assert (mode, edited) == ("compiled", "False"), before.stderr
     assert Path(file).is_relative_to(compiled.build_dir(tmp_path))
 
-    world = tmp_path / "sitl" / "world.py"
+    world = tmp_path / "sitl" / "physics" / "world.py"
     world.write_text(world.read_text() + "\nEDITED = True\n")
     after = run(["-c", PROBE], pure=False, cwd=tmp_path, pythonpath=tmp_path)
     mode, edited, file = after.stdout.split()
     assert (mode, edited, Path(file)) == ("pure", "True", world)
     assert after.stderr == ""  # the outputs of the commands stay as they are
     version = run(["-m", "sitl", "--version"], pure=False, cwd=tmp_path, pythonpath=tmp_path)
-    assert "pure (the build is older than sitl/world.py;" in version.stdout
+    assert "pure (the build is older than sitl/physics/world.py;" in version.stdout
 
 
 def test_pure_env_runs_the_sources_even_with_a_build() -> None:
     result = run(["-c", PROBE], pure=True)
     mode, _, file = result.stdout.split()
-    assert mode == "pure" and file == str(ROOT / "sitl" / "world.py")
+    assert mode == "pure" and file == str(ROOT / "sitl" / "physics" / "world.py")
 
 
 def test_the_build_skips_when_every_source_is_unchanged(tmp_path: Path,
@@ -135,10 +135,10 @@ def test_without_a_c_compiler_the_build_says_so_and_the_sources_run(
 
 
 def test_a_module_dropped_from_the_list_makes_the_build_stale(tmp_path: Path) -> None:
-    (tmp_path / "sitl").mkdir()
-    for name in ("frames", "params"):
+    (tmp_path / "sitl" / "physics").mkdir(parents=True)
+    for name in ("frames", "physics/params"):
         shutil.copy(ROOT / "sitl" / f"{name}.py", tmp_path / "sitl" / f"{name}.py")
-    both = ["sitl.frames", "sitl.params"]
+    both = ["sitl.frames", "sitl.physics.params"]
     manifest = {"sources": compiled.source_digests(both, tmp_path), "files": {}}
     assert compiled.stale_sources(manifest, both, tmp_path) == []
-    assert compiled.stale_sources(manifest, ["sitl.frames"], tmp_path) == ["sitl.params"]
+    assert compiled.stale_sources(manifest, ["sitl.frames"], tmp_path) == ["sitl.physics.params"]

@@ -14,8 +14,8 @@ from firmware_emul.control.gains import ardupilot_names, from_ardupilot, to_ardu
 from firmware_emul.control.mixer import Mixer
 from firmware_emul.control.pid import Pid, PidGains, lowpass_alpha
 from firmware_emul.control.position import PositionController, PositionGains
-from sitl.dynamics import make_model
 from sitl.frames import euler_paper_to_ned, rates_paper_to_frd
+from sitl.physics.dynamics import make_model
 
 DT = 0.002
 

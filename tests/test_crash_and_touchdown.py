@@ -13,7 +13,6 @@ import pytest
 
 from firmware_emul.firmware import Firmware
 from firmware_emul.process import console_printer
-from firmware_emul.sim import InProcessSim
 from firmware_emul.vehicle.crash_check import (
     MAV_SEVERITY_EMERGENCY,
     CrashCheck,
@@ -24,8 +23,9 @@ from firmware_emul.vehicle.failsafe import BatteryFailsafe, BatteryFailsafeConfi
 from firmware_emul.vehicle.modes import Mode
 from firmware_emul.vehicle.param_defs import default_store
 from firmware_emul.vehicle_api import MissionItem
-from sitl.battery import BatteryParams
-from sitl.world import WorldConfig
+from sitl.physics.battery import BatteryParams
+from sitl.physics.world import WorldConfig
+from sitl.simulation import InProcessSim
 from tests.test_firmware_inputs import airborne
 
 DEG = math.pi / 180.0

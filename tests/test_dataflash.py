@@ -22,12 +22,12 @@ from firmware_emul.logger.onboard import gps_time  # noqa: E402
 from firmware_emul.logger.storage import LogStorage  # noqa: E402
 from firmware_emul.mavlink.links import TcpServerLink  # noqa: E402
 from firmware_emul.mavlink.tlog import TLOG_EPOCH_US  # noqa: E402
-from firmware_emul.sim import InProcessSim  # noqa: E402
 from firmware_emul.vehicle.modes import Mode  # noqa: E402
 from firmware_emul.vehicle.param_defs import default_store  # noqa: E402
 from gcs_tools.runner import fly  # noqa: E402
 from gcs_tools.scenario import load_scenario  # noqa: E402
 from sitl.frames import euler_paper_to_ned  # noqa: E402
+from sitl.simulation import InProcessSim  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sitl.disturbances import DisturbanceSchedule, Impulse, parse_impulse
+from sitl.physics.disturbances import DisturbanceSchedule, Impulse, parse_impulse
 
 ZERO = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sitl.atmosphere import isa
-from sitl.drag import BodyDrag, DragParams
+from sitl.physics.atmosphere import isa
+from sitl.physics.drag import BodyDrag, DragParams
 
 component = st.floats(-50.0, 50.0)
 

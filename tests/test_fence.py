@@ -87,8 +87,8 @@ def test_config_from_the_parameter_store():
 
 
 def test_a_breach_in_flight_switches_to_rtl_and_reports_it():
-    from firmware_emul.sim import InProcessSim
     from firmware_emul.vehicle.modes import Mode
+    from sitl.simulation import InProcessSim
 
     store = default_store()
     store.set("FENCE_ENABLE", 1)

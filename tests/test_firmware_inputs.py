@@ -8,11 +8,11 @@ import math
 import pytest
 
 from firmware_emul.firmware import Firmware
-from firmware_emul.sim import InProcessSim
 from firmware_emul.vehicle.modes import Mode
 from firmware_emul.vehicle.param_defs import default_store
 from firmware_emul.vehicle_api import MissionItem, Result
 from sitl.frames import euler_paper_to_ned
+from sitl.simulation import InProcessSim
 
 
 def airborne(params=None, altitude: float = 5.0, world=None) -> InProcessSim:

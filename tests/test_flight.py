@@ -20,15 +20,15 @@ from dataclasses import dataclass, field
 
 import pytest
 
-import sitl.wind
+import sitl.physics.wind
 from firmware_emul.control.position import PositionController
 from firmware_emul.firmware import Firmware
 from firmware_emul.flight import Navigator, NavLimits, NavState, PilotInput
 from firmware_emul.hal.board import BoardConfig
-from firmware_emul.sim import InProcessSim
 from firmware_emul.vehicle.modes import Mode
 from sitl.frames import euler_to_quat, wrap_pi
-from sitl.world import WorldConfig
+from sitl.physics.world import WorldConfig
+from sitl.simulation import InProcessSim
 
 DT = 0.002  # one exchange of the in-process sim [s]
 G = 9.81
@@ -232,7 +232,8 @@ def test_estimator_tracks_truth_in_hover_and_steps(flight: Flight) -> None:
 
 @pytest.mark.slow
 def test_estimator_under_moderate_turbulence() -> None:
-    sim = InProcessSim(WorldConfig(turbulence_w20=sitl.wind.turbulence_intensity("moderate")))
+    moderate = sitl.physics.wind.turbulence_intensity("moderate")
+    sim = InProcessSim(WorldConfig(turbulence_w20=moderate))
     take_off(sim)
     hover = fly_hover(sim, 10.0)
     step = fly_step(sim, "roll", 15.0, seconds=2.0)

@@ -427,7 +427,7 @@ def test_same_scenario_and_seed_give_the_same_log_bytes_under_jitter_and_load(tm
 
 
 def test_truth_csv_has_the_physics_process_format(tmp_path):
-    from sitl.physics_process import TRUTH_COLUMNS
+    from sitl.physics.process import TRUTH_COLUMNS
 
     vehicle = InProcessVehicle(parse_scenario(scenario(SHORT)).vehicle, tmp_path)
     for _ in range(10):

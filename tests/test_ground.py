@@ -1,4 +1,4 @@
-"""Tests of sitl.ground: resting, lift-off, sliding, bouncing, levelling, yaw friction.
+"""Tests of sitl.physics.ground: resting, lift-off, sliding, bouncing, levelling, yaw friction.
 
 The "dynamics" here is a point mass (semi-implicit Euler) with thrust along the body z axis,
 enough to exercise the constraint the way the world composer uses it: a free step, then
@@ -13,8 +13,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sitl.ground import Contact, GroundContact, GroundParams
-from sitl.params import PAPER
+from sitl.physics.ground import Contact, GroundContact, GroundParams
+from sitl.physics.params import PAPER
 
 M = PAPER.m
 G = PAPER.g

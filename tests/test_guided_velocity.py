@@ -8,9 +8,9 @@ import math
 
 import pytest
 
-from firmware_emul.sim import InProcessSim
 from firmware_emul.vehicle.modes import Mode
 from firmware_emul.vehicle_api import Result
+from sitl.simulation import InProcessSim
 from tests.test_firmware_inputs import airborne
 
 

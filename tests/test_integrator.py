@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from sitl.dynamics import make_model
-from sitl.params import PAPER
+from sitl.physics.dynamics import make_model
+from sitl.physics.params import PAPER
 
 SEGMENT = 0.2  # [s], a whole number of steps at every dt used below
 DURATION = 5.0  # [s]

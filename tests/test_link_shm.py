@@ -29,9 +29,9 @@ from sitl.link.shm import (
     ShmPhysicsLink,
     segment_path,
 )
-from sitl.lockstep import Lockstep
-from sitl.physics_process import EXIT_OK, EXIT_PEER_BYE, EXIT_PEER_SILENT, run_physics
-from sitl.world import World
+from sitl.physics.lockstep import Lockstep
+from sitl.physics.process import EXIT_OK, EXIT_PEER_BYE, EXIT_PEER_SILENT, run_physics
+from sitl.physics.world import World
 from tests.test_link_udp import (
     CONFIG,
     HELLO,

@@ -16,8 +16,8 @@ import pytest
 from sitl.link import codec
 from sitl.link.inprocess import InProcessLink
 from sitl.link.udp import UdpFirmwareLink, UdpPhysicsLink, link_address
-from sitl.lockstep import Lockstep
-from sitl.physics_process import (
+from sitl.physics.lockstep import Lockstep
+from sitl.physics.process import (
     EXIT_OK,
     EXIT_PEER_BYE,
     EXIT_PEER_SILENT,
@@ -25,8 +25,8 @@ from sitl.physics_process import (
     hello_for,
     run_physics,
 )
+from sitl.physics.world import World, WorldConfig
 from sitl.samples import ActuatorFrame, SensorFrame
-from sitl.world import World, WorldConfig
 
 LOOPBACK = ("127.0.0.1", 0)
 CONFIG = WorldConfig(seed=7)

@@ -15,10 +15,10 @@ from sitl.link import codec
 from sitl.link.inprocess import InProcessLink
 from sitl.link.shm import ShmFirmwareLink, ShmPhysicsLink
 from sitl.link.udp import UdpFirmwareLink, UdpPhysicsLink
-from sitl.lockstep import Lockstep
-from sitl.physics_process import run_physics
+from sitl.physics.lockstep import Lockstep
+from sitl.physics.process import run_physics
+from sitl.physics.world import World, WorldConfig
 from sitl.samples import ActuatorFrame, SensorFrame
-from sitl.world import World, WorldConfig
 from tests.test_link_shm import ShmFirmwareThread
 from tests.test_link_udp import (
     CONFIG,

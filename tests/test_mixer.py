@@ -12,7 +12,7 @@ from firmware_emul.control.airframe import Airframe
 from firmware_emul.control.gains import from_ardupilot, to_ardupilot
 from firmware_emul.control.mixer import Mixer, MixerGains
 from sitl.frames import frd_to_flu
-from sitl.params import PAPER
+from sitl.physics.params import PAPER
 
 MIXER = Mixer()
 W_MAX = 35.0
@@ -21,7 +21,7 @@ S_MAX = W_MAX**2
 
 
 def paper_forward_frd(speeds):
-    """Eqs (38) and (41) with sitl.params.PAPER, torques turned from BF (FLU) to FRD."""
+    """Eqs (38) and (41) with sitl.physics.params.PAPER, torques turned from BF (FLU) to FRD."""
     s1, s2, s3, s4 = (w * w for w in speeds)
     p = PAPER
     thrust = p.b * (s1 + s2 + s3 + s4)  # eq (38)

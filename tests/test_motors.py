@@ -1,4 +1,4 @@
-"""Tests of sitl.motors: mapping, first-order lag, clamping, bad commands, disabled mode."""
+"""Tests of sitl.physics.motors: mapping, first-order lag, clamping, bad commands, disabled mode."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sitl.motors import SPIN_DIRECTION, MotorParams, Motors
-from sitl.params import PAPER
+from sitl.physics.motors import SPIN_DIRECTION, MotorParams, Motors
+from sitl.physics.params import PAPER
 
 DT = 0.001
 

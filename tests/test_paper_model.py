@@ -1,7 +1,7 @@
 """The paper variant against the printed eqs (8), (15), (42)-(52), term by term.
 
 The reference (tests/reference_model.py) is written from the paper, in the vector form of each
-term; the model under test is sitl.dynamics.paper. Frames: BF = FLU, EF = NWU.
+term; the model under test is sitl.physics.dynamics.paper. Frames: BF = FLU, EF = NWU.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sitl import frames
-from sitl.dynamics import TERMS, make_model
-from sitl.params import PAPER
+from sitl.physics.dynamics import TERMS, make_model
+from sitl.physics.params import PAPER
 from tests import reference_model as ref
 
 SETTINGS = settings(max_examples=100, deadline=None)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from gcs_tools import plot
-from sitl.physics_process import TRUTH_COLUMNS
+from sitl.physics.process import TRUTH_COLUMNS
 
 
 def write_truth(path, rows: int = 50, phi=lambda t: 0.1 * t, theta=lambda t: 0.2,
@@ -95,8 +95,8 @@ def test_pictures_of_one_and_two_runs(tmp_path, capsys):
 
 def ground_bin(tmp_path) -> Path:
     """A 2 s onboard log of a vehicle on the ground (LOG_DISARMED: logged from boot)."""
-    from firmware_emul.sim import InProcessSim
     from firmware_emul.vehicle.param_defs import default_store
+    from sitl.simulation import InProcessSim
 
     params = default_store()
     params.set("LOG_DISARMED", 1)

@@ -21,8 +21,8 @@ from firmware_emul.vehicle.modes import Mode
 from sitl.compiled import build_mode
 from sitl.link.inprocess import InProcessLink
 from sitl.link.udp import UdpFirmwareLink, UdpPhysicsLink
-from sitl.physics_process import run_physics
-from sitl.world import WorldConfig
+from sitl.physics.process import run_physics
+from sitl.physics.world import WorldConfig
 
 SITL = [sys.executable, "-m", "sitl"]
 
@@ -165,7 +165,7 @@ def test_sensor_link_loss_lands_then_disarms():
     """The firmware's clock run on without frames (idle, in-process): the sensor-link
     failsafe switches to LAND and then disarms. (The firmware process never does this: a
     silent physics pauses its flight, tests/test_pauses.py.)"""
-    from firmware_emul.sim import InProcessSim
+    from sitl.simulation import InProcessSim
 
     sim = InProcessSim()
     fw = sim.firmware

@@ -10,9 +10,9 @@ import sys
 import pytest
 
 from sitl.cli import main
-from sitl.dynamics import make_model
-from sitl.params import PAPER
-from sitl.replay import OUTPUT_COLUMNS
+from sitl.physics.dynamics import make_model
+from sitl.physics.params import PAPER
+from sitl.physics.replay import OUTPUT_COLUMNS
 
 W = PAPER.hover_rotor_speed
 

@@ -14,8 +14,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from sitl.dynamics import TERMS, make_model
-from sitl.params import PAPER, QuadParams
+from sitl.physics.dynamics import TERMS, make_model
+from sitl.physics.params import PAPER, QuadParams
 from tests import reference_model as ref
 
 SETTINGS = settings(max_examples=100, deadline=None)

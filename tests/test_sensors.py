@@ -10,8 +10,7 @@ import pytest
 
 from sitl.frames import mat_vec, r_b_s
 from sitl.geodesy import DEFAULT_HOME, Home, geodetic_to_nwu
-from sitl.samples import PowerSample
-from sitl.sensors import (
+from sitl.physics.sensors import (
     FIX_3D,
     STANDARD_GRAVITY,
     BaroModel,
@@ -27,6 +26,7 @@ from sitl.sensors import (
     PowerMeterModel,
     PowerMeterParams,
 )
+from sitl.samples import PowerSample
 
 G = 9.81
 REST_LEVEL_FLU = (0.0, 0.0, G)

@@ -15,7 +15,6 @@ import pytest
 
 from firmware_emul.firmware import Firmware
 from firmware_emul.hal.faults import NO_FAULTS, SensorFaults
-from firmware_emul.sim import InProcessSim
 from firmware_emul.vehicle.modes import Mode
 from firmware_emul.vehicle.param_defs import default_store
 from firmware_emul.vehicle.sim_params import (
@@ -31,7 +30,8 @@ from firmware_emul.vehicle.sim_params import (
 )
 from sitl.link.inprocess import InProcessLink
 from sitl.link.udp import UdpFirmwareLink, UdpPhysicsLink
-from sitl.physics_process import run_physics
+from sitl.physics.process import run_physics
+from sitl.physics.world import World, WorldConfig
 from sitl.samples import (
     SIM_BATTERY,
     SIM_MOTORS,
@@ -43,7 +43,7 @@ from sitl.samples import (
     SensorFrame,
     SimSettings,
 )
-from sitl.world import World, WorldConfig
+from sitl.simulation import InProcessSim
 from tests.test_firmware_inputs import airborne
 
 os.environ.setdefault("MAVLINK20", "1")

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sitl.wind import (
+from sitl.physics.wind import (
     KNOT_MPS,
     DiscreteGust,
     DrydenTurbulence,

@@ -6,11 +6,11 @@ import math
 
 import pytest
 
-from sitl.dynamics import make_model
-from sitl.lockstep import Lockstep
-from sitl.params import PAPER
+from sitl.physics.dynamics import make_model
+from sitl.physics.lockstep import Lockstep
+from sitl.physics.params import PAPER
+from sitl.physics.world import ADDITIONS, World, WorldConfig, parse_additions
 from sitl.samples import ActuatorFrame
-from sitl.world import ADDITIONS, World, WorldConfig, parse_additions
 
 HOVER_U = PAPER.hover_rotor_speed / 35.0
 
@@ -98,7 +98,7 @@ def test_turbulence_does_not_change_the_sensor_noise_stream():
 
 
 def test_wind_pushes_the_vehicle_downwind_through_drag():
-    from sitl.wind import steady_wind
+    from sitl.physics.wind import steady_wind
 
     # rigid-body: the printed model's rotor Coriolis force (E3) would turn lateral speed into x.
     config = WorldConfig(dynamics="rigid-body", seed=1, sensors=False,
@@ -112,7 +112,7 @@ def test_wind_pushes_the_vehicle_downwind_through_drag():
 
 
 def test_disturbance_impulse_rolls_the_vehicle():
-    from sitl.disturbances import Impulse
+    from sitl.physics.disturbances import Impulse
 
     config = WorldConfig(sensors=False, additions=frozenset({"disturbances"}),
                          impulses=(Impulse(0.1, 0.05, torque_nm=(0.2, 0.0, 0.0)),))
@@ -168,8 +168,8 @@ def test_lockstep_exchanges_at_its_period():
 
 
 def test_impulses_and_gusts_added_while_running():
-    from sitl.disturbances import Impulse
-    from sitl.wind import DiscreteGust
+    from sitl.physics.disturbances import Impulse
+    from sitl.physics.wind import DiscreteGust
 
     world = World(WorldConfig(sensors=False, additions=frozenset({"motors"}),
                               start_position=(0.0, 0.0, 10.0)))

@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sitl.params import QuadParams
+from sitl.physics.params import QuadParams
 
 Vec3 = tuple[float, float, float]
 

@@ -90,9 +90,10 @@ def read_schedule(path: str | Path) -> list[ScheduleRow]:
 def replay(world, rows: list[ScheduleRow], dt: float) -> Iterator[tuple[float, ...]]:
     """Fly the world open loop on the schedule; yield an output row at each input time.
 
-    `world` needs ``step_rotor_speeds(speeds, dt)`` and ``outputs()`` (a sitl.world.World, or
-    a bare model wrapped by PureModelRunner). Between two rows the interval is covered by
-    steps of dt and one shorter last step where the interval is not a multiple of dt.
+    `world` needs ``step_rotor_speeds(speeds, dt)`` and ``outputs()`` (a
+    sitl.physics.world.World, or a bare model wrapped by PureModelRunner). Between two rows the
+    interval is covered by steps of dt and one shorter last step where the interval is not a
+    multiple of dt.
     """
     step = world.step_rotor_speeds  # looked up once: the inner loop is the replay's hot loop
     for i, row in enumerate(rows):

@@ -20,7 +20,7 @@ import math
 from collections.abc import Iterable
 from typing import ClassVar
 
-from sitl.params import PAPER, QuadParams
+from sitl.physics.params import PAPER, QuadParams
 
 State = tuple[float, ...]
 Vec3 = tuple[float, float, float]

@@ -26,7 +26,7 @@ import math
 from bisect import bisect_right
 from dataclasses import dataclass
 
-from sitl.params import QuadParams
+from sitl.physics.params import QuadParams
 
 LIPO_CELL_OCV: tuple[tuple[float, float], ...] = (
     (0.00, 3.30),

@@ -6,12 +6,12 @@ MAVLink frames (FRD/NED, SI). All models draw from one :class:`GaussianStream` b
 world's seeded ``numpy.random.Generator``. See docs/sensors.md.
 """
 
-from sitl.sensors.baro import BaroModel, BaroParams
-from sitl.sensors.gps import FIX_3D, GpsModel, GpsParams
-from sitl.sensors.imu import STANDARD_GRAVITY, ImuModel, ImuParams
-from sitl.sensors.mag import MagModel, MagParams
-from sitl.sensors.noise import DriftingBias, GaussianStream
-from sitl.sensors.power import PowerMeterModel, PowerMeterParams
+from sitl.physics.sensors.baro import BaroModel, BaroParams
+from sitl.physics.sensors.gps import FIX_3D, GpsModel, GpsParams
+from sitl.physics.sensors.imu import STANDARD_GRAVITY, ImuModel, ImuParams
+from sitl.physics.sensors.mag import MagModel, MagParams
+from sitl.physics.sensors.noise import DriftingBias, GaussianStream
+from sitl.physics.sensors.power import PowerMeterModel, PowerMeterParams
 
 __all__ = [
     "FIX_3D",

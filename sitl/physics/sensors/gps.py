@@ -21,8 +21,13 @@ from dataclasses import dataclass
 
 from sitl.frames import Vec3, ned_to_nwu, nwu_to_ned
 from sitl.geodesy import DEFAULT_HOME, Home, nwu_to_geodetic
+from sitl.physics.sensors.noise import (
+    GaussianStream,
+    SampleClock,
+    check_finite_nonnegative,
+    check_rate,
+)
 from sitl.samples import GpsSample
-from sitl.sensors.noise import GaussianStream, SampleClock, check_finite_nonnegative, check_rate
 
 FIX_3D = 3
 """GpsSample.fix_type of a 3D fix."""

@@ -17,14 +17,14 @@ import math
 from dataclasses import dataclass
 
 from sitl.frames import Vec3
-from sitl.samples import ImuSample
-from sitl.sensors.noise import (
+from sitl.physics.sensors.noise import (
     DriftingBias,
     GaussianStream,
     SampleClock,
     check_finite_nonnegative,
     check_rate,
 )
+from sitl.samples import ImuSample
 
 STANDARD_GRAVITY = 9.80665
 """Standard gravity [m/s^2], to turn datasheet g units into SI."""

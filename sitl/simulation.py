@@ -21,9 +21,9 @@ from firmware_emul.logger.storage import LogStorage
 from firmware_emul.mavlink.server import MavlinkServer
 from firmware_emul.mavlink.tlog import TlogWriter
 from firmware_emul.vehicle.params import ParamStore
-from sitl.lockstep import Lockstep
+from sitl.physics.lockstep import Lockstep
+from sitl.physics.world import World, WorldConfig
 from sitl.samples import ActuatorFrame, SensorFrame
-from sitl.world import World, WorldConfig
 
 
 class InProcessSim:

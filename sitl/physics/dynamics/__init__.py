@@ -10,10 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from sitl.dynamics import paper, rigid_body
-from sitl.dynamics.paper import STATE_NAMES, PaperModel
-from sitl.dynamics.rigid_body import RigidBodyModel
-from sitl.params import PAPER, QuadParams
+from sitl.physics.dynamics import paper, rigid_body
+from sitl.physics.dynamics.paper import STATE_NAMES, PaperModel
+from sitl.physics.dynamics.rigid_body import RigidBodyModel
+from sitl.physics.params import PAPER, QuadParams
 
 VARIANTS: dict[str, type[PaperModel] | type[RigidBodyModel]] = {
     "paper": PaperModel, "rigid-body": RigidBodyModel}

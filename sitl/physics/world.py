@@ -2,8 +2,9 @@
 
 One ``World`` is one vehicle in its environment. Per physics step (1 ms by default) it runs, in
 this order: motors (command -> rotor speed), the environment (atmosphere density, wind, drag,
-scheduled disturbances), the dynamics (RK4, `sitl.dynamics`), ground contact, the battery, and
-the sensor models (IMU every step; barometer, power meter, GPS and magnetometer at their rates).
+scheduled disturbances), the dynamics (RK4, `sitl.physics.dynamics`), ground contact, the
+battery, and the sensor models (IMU every step; barometer, power meter, GPS and magnetometer at
+their rates).
 Every addition is switchable (``WorldConfig.additions``); with none, the world is the pure
 printed model. Every random draw comes from one generator seeded by ``WorldConfig.seed``.
 
@@ -19,28 +20,17 @@ from typing import Any
 
 import numpy as np
 
-from sitl.atmosphere import MAX_ALT_M, MIN_ALT_M, RHO0_KGM3, density_ratio, isa
-from sitl.battery import Battery, BatteryParams, PowerState
-from sitl.disturbances import DisturbanceSchedule, Impulse
-from sitl.drag import BodyDrag, DragParams
-from sitl.dynamics import make_model
 from sitl.frames import euler_paper_to_ned, nwu_to_ned, rates_paper_to_frd
 from sitl.geodesy import DEFAULT_HOME, Home, nwu_to_geodetic
-from sitl.ground import GroundContact, GroundParams
-from sitl.motors import MotorParams, Motors
-from sitl.params import PAPER, QuadParams
-from sitl.samples import (
-    SIM_BATTERY,
-    SIM_MOTORS,
-    SIM_SHOVE,
-    SIM_TWIST,
-    SIM_WIND,
-    ImuSample,
-    SensorFrame,
-    SimSettings,
-    TruthSample,
-)
-from sitl.sensors import (
+from sitl.physics.atmosphere import MAX_ALT_M, MIN_ALT_M, RHO0_KGM3, density_ratio, isa
+from sitl.physics.battery import Battery, BatteryParams, PowerState
+from sitl.physics.disturbances import DisturbanceSchedule, Impulse
+from sitl.physics.drag import BodyDrag, DragParams
+from sitl.physics.dynamics import make_model
+from sitl.physics.ground import GroundContact, GroundParams
+from sitl.physics.motors import MotorParams, Motors
+from sitl.physics.params import PAPER, QuadParams
+from sitl.physics.sensors import (
     BaroModel,
     BaroParams,
     GaussianStream,
@@ -53,13 +43,24 @@ from sitl.sensors import (
     PowerMeterModel,
     PowerMeterParams,
 )
-from sitl.wind import (
+from sitl.physics.wind import (
     DiscreteGust,
     DrydenTurbulence,
     WindField,
     parse_turbulence,
     parse_wind,
     steady_wind,
+)
+from sitl.samples import (
+    SIM_BATTERY,
+    SIM_MOTORS,
+    SIM_SHOVE,
+    SIM_TWIST,
+    SIM_WIND,
+    ImuSample,
+    SensorFrame,
+    SimSettings,
+    TruthSample,
 )
 
 Vec3 = tuple[float, float, float]
@@ -70,13 +71,13 @@ TRUTH_PERIOD_US = 100_000
 
 #: What the world adds to the printed model, each switchable by name.
 ADDITIONS: dict[str, str] = {
-    "motors": "first-order motor lag and speed limits (sitl/motors.py)",
-    "ground": "ground contact at z = 0 with friction (sitl/ground.py)",
-    "battery": "LiPo pack voltage and current (sitl/battery.py)",
-    "drag": "body drag from the air-relative velocity (sitl/drag.py)",
-    "atmosphere": "ISA density scales thrust and drag (sitl/atmosphere.py)",
-    "wind": "steady wind, Dryden turbulence, gusts (sitl/wind.py)",
-    "disturbances": "scheduled force/torque impulses (sitl/disturbances.py)",
+    "motors": "first-order motor lag and speed limits (sitl/physics/motors.py)",
+    "ground": "ground contact at z = 0 with friction (sitl/physics/ground.py)",
+    "battery": "LiPo pack voltage and current (sitl/physics/battery.py)",
+    "drag": "body drag from the air-relative velocity (sitl/physics/drag.py)",
+    "atmosphere": "ISA density scales thrust and drag (sitl/physics/atmosphere.py)",
+    "wind": "steady wind, Dryden turbulence, gusts (sitl/physics/wind.py)",
+    "disturbances": "scheduled force/torque impulses (sitl/physics/disturbances.py)",
 }
 
 
@@ -101,7 +102,7 @@ class WorldConfig:
 
     Attributes:
         dynamics: ``paper`` or ``rigid-body``.
-        without: paper terms switched off (sitl.dynamics.TERMS).
+        without: paper terms switched off (sitl.physics.dynamics.TERMS).
         additions: names of ADDITIONS enabled.
         sensors: whether the sensor models run (the firmware needs them; replay does not).
         dt: physics step [s].

@@ -16,14 +16,14 @@ import math
 from dataclasses import dataclass
 
 from sitl.frames import Vec3, flu_to_frd, mat_vec, ned_to_nwu, r_b_s
-from sitl.samples import MagSample
-from sitl.sensors.noise import (
+from sitl.physics.sensors.noise import (
     DriftingBias,
     GaussianStream,
     SampleClock,
     check_finite_nonnegative,
     check_rate,
 )
+from sitl.samples import MagSample
 
 
 @dataclass(frozen=True)

@@ -26,8 +26,8 @@ from __future__ import annotations
 
 from typing import Protocol
 
+from sitl.physics.world import World
 from sitl.samples import ActuatorFrame, SensorFrame
-from sitl.world import World
 
 
 class Controller(Protocol):

@@ -13,14 +13,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sitl.samples import BaroSample
-from sitl.sensors.noise import (
+from sitl.physics.sensors.noise import (
     DriftingBias,
     GaussianStream,
     SampleClock,
     check_finite_nonnegative,
     check_rate,
 )
+from sitl.samples import BaroSample
 
 
 @dataclass(frozen=True)

@@ -17,10 +17,10 @@ from typing import Protocol, TextIO
 
 from sitl.link.codec import Hello, LinkError, PeerBye, PeerSilent
 from sitl.link.stopping import stop_requests_held
-from sitl.lockstep import Lockstep
-from sitl.replay import OUTPUT_COLUMNS
+from sitl.physics.lockstep import Lockstep
+from sitl.physics.replay import OUTPUT_COLUMNS
+from sitl.physics.world import World, WorldConfig
 from sitl.samples import ActuatorFrame, SensorFrame
-from sitl.world import World, WorldConfig
 
 #: Columns of truth.csv: those of `sitl replay` (position EF/NWU [m], velocity BF/FLU [m/s],
 #: Euler angles [rad], body rates BF [rad/s]) plus the rotor speeds w1..w4 [rad/s].
@@ -87,7 +87,7 @@ def run_physics(config: WorldConfig, link: PhysicsLink, duration_s: float | None
             exchanges, so short delays do not accumulate; after a lag of more than
             MAX_PACING_LAG_S (a paused process) the deadlines start again from the present.
         exchange_period_us, instance, sysid: the rest of the HELLO.
-        pipelined: the pipelined lockstep (sitl.lockstep: each motor command acts one
+        pipelined: the pipelined lockstep (sitl.physics.lockstep: each motor command acts one
             exchange later, while the firmware computes the next one); the same seed gives
             the same truth.csv over every link, in-process included, with the same setting.
         err: where the reason of a non-zero exit is written (default stderr).

@@ -23,9 +23,9 @@ import math
 from collections.abc import Iterable
 from typing import ClassVar
 
-from sitl.dynamics.paper import ZERO3, State, Vec3, check_terms, euler_coupling
 from sitl.frames import euler_to_quat, quat_to_euler
-from sitl.params import PAPER, QuadParams
+from sitl.physics.dynamics.paper import ZERO3, State, Vec3, check_terms, euler_coupling
+from sitl.physics.params import PAPER, QuadParams
 
 #: The inputs held over a step as the right-hand side reads them: the specific force
 #: (ax, ay, az) [m/s^2] of the thrust (39) and the external force, the angular accelerations
