@@ -35,9 +35,13 @@ def setup_hover(gcs: GroundLink) -> None:
     gcs.wait("HEARTBEAT", timeout=10.0)
     for message_id, interval_us in ((ML.MAVLINK_MSG_ID_ATTITUDE, ATTITUDE_INTERVAL_US),
                                     (ML.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 100_000),
-                                    (ML.MAVLINK_MSG_ID_SYS_STATUS, 200_000)):
+                                    (ML.MAVLINK_MSG_ID_SYS_STATUS, 200_000),
+                                    (ML.MAVLINK_MSG_ID_EKF_STATUS_REPORT, 200_000)):
         assert gcs.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, message_id,
                            interval_us).result == ML.MAV_RESULT_ACCEPTED
+    # GUIDED needs a position: wait for it on the vehicle's clock, however slow the machine.
+    gcs.wait("EKF_STATUS_REPORT", lambda m: m.flags & ML.EKF_POS_HORIZ_ABS, 60.0,
+             "with an absolute horizontal position")
     assert gcs.command(ML.MAV_CMD_DO_SET_MODE, 1, 4).result == ML.MAV_RESULT_ACCEPTED
     gcs.wait("SYS_STATUS",
              lambda m: m.onboard_control_sensors_health & ML.MAV_SYS_STATUS_PREARM_CHECK, 30.0,
