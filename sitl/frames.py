@@ -55,6 +55,21 @@ def mat_vec(a: Mat3, v: Vec3) -> Vec3:
     )
 
 
+def cross(a: Vec3, b: Vec3) -> Vec3:
+    """Cross product a x b."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def norm(v: Vec3) -> float:
+    """Euclidean length |v|."""
+    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+def scale(k: float, v: Vec3) -> Vec3:
+    """The vector k v."""
+    return (k * v[0], k * v[1], k * v[2])
+
+
 def transpose(a: Mat3) -> Mat3:
     """Transpose; the inverse of a rotation matrix, eq (6)."""
     return ((a[0][0], a[1][0], a[2][0]), (a[0][1], a[1][1], a[2][1]), (a[0][2], a[1][2], a[2][2]))
@@ -171,6 +186,27 @@ def quat_to_matrix(q: Quat) -> Mat3:
         (2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)),
         (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)),
     )
+
+
+def quat_turn(q: Quat, rotation: Vec3) -> Quat:
+    """q * exp(rotation / 2), renormalised: the attitude q turned by the rotation vector
+    ``rotation`` [rad] about the body axes (the exact update over a step of constant body
+    rate Omega, with rotation = Omega dt)."""
+    ax, ay, az = rotation
+    angle = math.sqrt(ax * ax + ay * ay + az * az)
+    if angle > 1e-12:
+        s = math.sin(0.5 * angle) / angle
+        c = math.cos(0.5 * angle)
+    else:
+        s, c = 0.5, 1.0
+    rx, ry, rz = ax * s, ay * s, az * s
+    w, x, y, z = q
+    nw = w * c - x * rx - y * ry - z * rz
+    nx = w * rx + x * c + y * rz - z * ry
+    ny = w * ry - x * rz + y * c + z * rx
+    nz = w * rz + x * ry - y * rx + z * c
+    n = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    return (nw * n, nx * n, ny * n, nz * n)
 
 
 def quat_paper_to_ned(q: Quat) -> Quat:

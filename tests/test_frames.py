@@ -220,3 +220,38 @@ def test_wrap_pi_edges():
     assert frames.wrap_pi(-math.pi) == pytest.approx(math.pi, abs=1e-15)
     assert frames.wrap_pi(0.0) == 0.0
     assert frames.wrap_pi(3 * math.pi / 2) == pytest.approx(-math.pi / 2, abs=1e-15)
+
+
+# --- vectors and the quaternion update ----------------------------------------------------
+
+
+@SETTINGS
+@given(vectors, vectors, component)
+def test_cross_norm_scale_are_numpys(a, b, k):
+    np.testing.assert_allclose(frames.cross(a, b), np.cross(a, b), rtol=1e-12, atol=1e-9)
+    assert frames.norm(a) == pytest.approx(float(np.linalg.norm(a)), rel=1e-14, abs=1e-300)
+    assert frames.scale(k, a) == tuple((k * np.array(a)).tolist())
+
+
+rotation_vectors = st.tuples(*[st.floats(-3.0, 3.0, allow_nan=False)] * 3)
+
+
+@SETTINGS
+@given(quaternions(), rotation_vectors)
+def test_quat_turn_is_q_times_exp_of_half_the_rotation_vector(q, rotation):
+    angle = float(np.linalg.norm(rotation))
+    if angle > 0.0:
+        turn = [math.cos(0.5 * angle), *(math.sin(0.5 * angle) / angle * np.array(rotation))]
+    else:
+        turn = [1.0, 0.0, 0.0, 0.0]
+    expected = ref.quat_product(q, turn)
+    turned = frames.quat_turn(q, rotation)
+    np.testing.assert_allclose(turned, expected / np.linalg.norm(expected), atol=1e-14)
+    assert sum(c * c for c in turned) == pytest.approx(1.0, abs=1e-15)
+
+
+def test_quat_turn_about_body_z_adds_to_the_yaw():
+    q = frames.euler_to_quat(0.0, 0.0, 0.3)
+    np.testing.assert_allclose(frames.quat_turn(q, (0.0, 0.0, 0.5)),
+                               frames.euler_to_quat(0.0, 0.0, 0.8), atol=1e-15)
+    assert frames.quat_turn(q, (0.0, 0.0, 0.0)) == pytest.approx(q, abs=1e-15)
