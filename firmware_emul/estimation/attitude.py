@@ -49,12 +49,22 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from firmware_emul.control.gains import ap, check_gains
-from sitl.frames import euler_to_quat, quat_to_euler, wrap_pi
+from sitl.frames import (
+    Mat3,
+    Quat,
+    Vec3,
+    cross,
+    euler_to_quat,
+    mat_vec,
+    norm,
+    quat_to_euler,
+    quat_to_matrix,
+    quat_turn,
+    scale,
+    transpose,
+    wrap_pi,
+)
 from sitl.samples import ImuSample, MagSample, SensorFrame
-
-Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
-TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -211,13 +221,11 @@ class MahonyFilter:
         self._t_gps_us = t_us
 
     def update_imu(self, sample: ImuSample) -> None:
-        """One IMU sample: gyro [rad/s, FRD], specific force [m/s^2, FRD].
-
-        Written out (it runs at every IMU sample): the freshness checks, the quaternion
-        rotation q * exp(omega dt / 2) and R(q) f + (0, 0, g) are inline, and the rotation
-        matrix of q is formed once."""
+        """One IMU sample: gyro [rad/s, FRD], specific force [m/s^2, FRD] (the update of the
+        module docstring)."""
         gx, gy, gz = sample.gyro
-        fx, fy, fz = sample.accel
+        f = sample.accel
+        fx, fy, fz = f
         if not math.isfinite(gx + gy + gz + fx + fy + fz):  # a NaN or inf in any of them
             raise ValueError(f"IMU sample must be finite: gyro={sample.gyro!r}, "
                              f"accel={sample.accel!r}")
@@ -230,128 +238,67 @@ class MahonyFilter:
         if dt <= 0.0:
             raise ValueError(f"IMU sample time must increase: {t_us} after {self._t_us}")
         self._t_us = t_us
-        aligning = t_us - self._t_align_us < g.align_time_s * 1e6
+        aligning = self._aligning()
         kp = g.kp_align if aligning else g.ahrs_rp_p
         kp_yaw = g.kp_align if aligning else g.ahrs_yaw_p
-        vel = self._vel
-        gps_fresh = vel is not None and t_us - self._t_gps_us <= g.gps_timeout_s * 1e6
+        gps_fresh = self._gps_fresh()
 
-        w, x, y, z = self._q
-        # R(q), body FRD -> NED, row by row
-        xx, yy, zz = x * x, y * y, z * z
-        xy_wz, xy__wz = x * y - w * z, x * y + w * z
-        xz_wy, xz__wy = x * z - w * y, x * z + w * y
-        yz_wx, yz__wx = y * z - w * x, y * z + w * x
-        r00, r01, r02 = 1.0 - 2.0 * (yy + zz), 2.0 * xy_wz, 2.0 * xz__wy
-        r10, r11, r12 = 2.0 * xy__wz, 1.0 - 2.0 * (xx + zz), 2.0 * yz_wx
-        r20, r21, r22 = 2.0 * xz_wy, 2.0 * yz__wx, 1.0 - 2.0 * (xx + yy)
-        f_norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-        ex = ey = ez = 0.0  # tilt error [rad, body]
+        rot = quat_to_matrix(self._q)  # R(q), body FRD -> NED; its third row is R^T (0, 0, 1)
+        down_est = rot[2]  # v_est, the estimated down in body axes
+        f_norm = norm(f)
+        e: Vec3 = (0.0, 0.0, 0.0)  # tilt error [rad, body]
         if not aligning and gps_fresh:
-            # Velocity reference: e_vel = (f_hat x R^T dv) / g, R^T dv as the rows of R.
+            # velocity reference: e_vel = (f_hat x R^T dv) / g
             kt, kb = g.gps_tilt_p, g.gps_bias_i
-            dn, de, dd = self._dv
-            bx_ = r00 * dn + r10 * de + r20 * dd
-            by_ = r01 * dn + r11 * de + r21 * dd
-            bz_ = r02 * dn + r12 * de + r22 * dd
             if f_norm > 0.0:
-                k = 1.0 / (f_norm * g.gravity)
-                ex = k * (fy * bz_ - fz * by_)
-                ey = k * (fz * bx_ - fx * bz_)
-                ez = k * (fx * by_ - fy * bx_)
+                e = scale(1.0 / (f_norm * g.gravity), cross(f, mat_vec(transpose(rot), self._dv)))
             # a tilt error phi leaves a velocity innovation of about g phi / Kv
-            tilt = g.gps_vel_p * math.sqrt(ex * ex + ey * ey + ez * ez)
-            tilt = min(math.pi, tilt)
+            tilt = min(math.pi, g.gps_vel_p * norm(e))
         else:
-            # Gravity reference: the expected down in body axes is the third row of R.
+            # gravity reference: e_acc = k_acc (v_m x v_est)
             kt, kb = kp, g.ki
-            weight = 0.0
+            weight = 0.0  # k_acc
             if f_norm > 0.0:
                 weight = 1.0 - abs(f_norm - g.gravity) / (g.accel_gate * g.gravity)
             if weight > 0.0:
                 weight = min(1.0, weight)
-                vx, vy, vz = -fx / f_norm, -fy / f_norm, -fz / f_norm  # measured down
-                ex = weight * (vy * r22 - vz * r21)  # v x v_est
-                ey = weight * (vz * r20 - vx * r22)
-                ez = weight * (vx * r21 - vy * r20)
-                sin_tilt = math.sqrt(ex * ex + ey * ey + ez * ez) / weight
-                tilt = math.asin(min(1.0, sin_tilt))
+                down_meas = (-fx / f_norm, -fy / f_norm, -fz / f_norm)  # v_m = -f_hat
+                e = scale(weight, cross(down_meas, down_est))
+                tilt = math.asin(min(1.0, norm(e) / weight))
             else:
                 tilt = self._tilt_err
 
-        mx_ = my_ = mz_ = 0.0
         yaw_err = 0.0
-        m = self._mag
-        if (g.compass_use and m is not None and self.heading_aligned
-                and t_us - self._t_mag_us <= g.mag_timeout_s * 1e6):
-            # heading error (as _heading_error), wrapped to (-pi, pi] (as sitl.frames.wrap_pi)
-            m0, m1, m2 = m
-            north = r00 * m0 + r01 * m1 + r02 * m2
-            east = r10 * m0 + r11 * m1 + r12 * m2
-            yaw_err = math.fmod(g.compass_dec - math.atan2(east, north) + math.pi, TWO_PI)
-            if yaw_err <= 0.0:
-                yaw_err += TWO_PI
-            yaw_err -= math.pi
-            # heading correction about the estimated down axis (third row of R)
-            mx_ = yaw_err * 2.0 * xz_wy
-            my_ = yaw_err * 2.0 * yz__wx
-            mz_ = yaw_err * r22
+        e_mag: Vec3 = (0.0, 0.0, 0.0)  # heading error about the earth down axis [rad, body]
+        if self._mag_fresh():
+            yaw_err = self._heading_error(rot, self._mag)  # type: ignore[arg-type]
+            e_mag = scale(yaw_err, down_est)
 
         a = dt / (g.error_tc_s + dt)
-        tilt_err = self._tilt_err
-        self._tilt_err = tilt if math.isinf(tilt_err) else tilt_err + a * (tilt - tilt_err)
-        yaw_abs, yaw_err_lp = abs(yaw_err), self._yaw_err
-        self._yaw_err = yaw_abs if math.isinf(yaw_err_lp) else yaw_err_lp + a * (
-            yaw_abs - yaw_err_lp)
+        self._tilt_err = _low_pass(self._tilt_err, tilt, a)
+        self._yaw_err = _low_pass(self._yaw_err, abs(yaw_err), a)
 
-        bmax, kb, ki = g.bias_max, kb * dt, g.ki * dt
-        bmin = -bmax
+        # b <- clamp(b + b_dot dt - Ki e_mag dt, +-bias_max), b_dot = -kb e
+        bmax, kb_dt, ki_dt = g.bias_max, kb * dt, g.ki * dt
         bx, by, bz = self._bias
-        bx = bx - kb * ex - ki * mx_
-        bx = min(bmax, bx)
-        bx = max(bmin, bx)
-        by = by - kb * ey - ki * my_
-        by = min(bmax, by)
-        by = max(bmin, by)
-        bz = bz - kb * ez - ki * mz_
-        bz = min(bmax, bz)
-        bz = max(bmin, bz)
+        bx = _clamp(bx - kb_dt * e[0] - ki_dt * e_mag[0], bmax)
+        by = _clamp(by - kb_dt * e[1] - ki_dt * e_mag[1], bmax)
+        bz = _clamp(bz - kb_dt * e[2] - ki_dt * e_mag[2], bmax)
         self._bias = (bx, by, bz)
         p, q, r = gx - bx, gy - by, gz - bz
         self._rates = (p, q, r)
-        ox = p + kt * ex + kp_yaw * mx_
-        oy = q + kt * ey + kp_yaw * my_
-        oz = r + kt * ez + kp_yaw * mz_
-
-        # q <- q * exp(omega dt / 2), renormalised
-        ax, ay, az = ox * dt, oy * dt, oz * dt
-        angle = math.sqrt(ax * ax + ay * ay + az * az)
-        if angle > 1e-12:
-            s = math.sin(0.5 * angle) / angle
-            c = math.cos(0.5 * angle)
-        else:
-            s, c = 0.5, 1.0
-        rx, ry, rz = ax * s, ay * s, az * s
-        nw = w * c - x * rx - y * ry - z * rz
-        nx = w * rx + x * c + y * rz - z * ry
-        ny = w * ry - x * rz + y * c + z * rx
-        nz = w * rz + x * ry - y * rx + z * c
-        n = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-        w, x, y, z = nw * n, nx * n, ny * n, nz * n
-        self._q = (w, x, y, z)
+        # omega = w_m - b + w_acc + Kp_yaw e_mag;  q <- q * exp(omega dt / 2)
+        omega = (p + kt * e[0] + kp_yaw * e_mag[0], q + kt * e[1] + kp_yaw * e_mag[1],
+                 r + kt * e[2] + kp_yaw * e_mag[2])
+        self._q = quat_turn(self._q, scale(dt, omega))
 
         # acceleration [m/s^2, NED]: R(q) f + (0, 0, g) with the new q
-        xx, yy, zz = x * x, y * y, z * z
-        an = ((1.0 - 2.0 * (yy + zz)) * fx + 2.0 * (x * y - w * z) * fy
-              + 2.0 * (x * z + w * y) * fz)
-        ae = (2.0 * (x * y + w * z) * fx + (1.0 - 2.0 * (xx + zz)) * fy
-              + 2.0 * (y * z - w * x) * fz)
-        ad = (2.0 * (x * z - w * y) * fx + 2.0 * (y * z + w * x) * fy
-              + (1.0 - 2.0 * (xx + yy)) * fz + g.gravity)
-        self._accel_ned = (an, ae, ad)
-        if gps_fresh:
-            vn, ve, vd = vel  # type: ignore[misc]
-            self._vel = (vn + an * dt, ve + ae * dt, vd + ad * dt)
+        an, ae, ad = mat_vec(quat_to_matrix(self._q), f)
+        accel = (an, ae, ad + g.gravity)
+        self._accel_ned = accel
+        vel = self._vel
+        if gps_fresh and vel is not None:  # v += (R(q) f + (0, 0, g)) dt
+            self._vel = (vel[0] + accel[0] * dt, vel[1] + accel[1] * dt, vel[2] + accel[2] * dt)
 
     # -- output -----------------------------------------------------------------------------
 
@@ -364,7 +311,7 @@ class MahonyFilter:
     def converged(self) -> bool:
         """Aligned, past the alignment period, and tilt (and heading) errors low."""
         g = self.gains
-        if not self.aligned or self._t_us - self._t_align_us < g.align_time_s * 1e6:
+        if not self.aligned or self._aligning():
             return False
         if self._tilt_err > g.converged_tilt:
             return False
@@ -398,13 +345,10 @@ class MahonyFilter:
         return (self.gains.compass_use and self._mag is not None and self.heading_aligned
                 and self._t_us - self._t_mag_us <= self.gains.mag_timeout_s * 1e6)
 
-    def _heading_error(self, q: Quat, m: Vec3) -> float:
-        """True yaw minus estimated yaw [rad] from the field m [FRD] seen through q."""
-        w, x, y, z = q
-        north = ((1.0 - 2.0 * (y * y + z * z)) * m[0] + 2.0 * (x * y - w * z) * m[1]
-                 + 2.0 * (x * z + w * y) * m[2])
-        east = (2.0 * (x * y + w * z) * m[0] + (1.0 - 2.0 * (x * x + z * z)) * m[1]
-                + 2.0 * (y * z - w * x) * m[2])
+    def _heading_error(self, rot: Mat3, m: Vec3) -> float:
+        """True yaw minus estimated yaw [rad], wrap(D - azimuth(R m)), from the field m [FRD]
+        seen through the estimated attitude R (body FRD -> NED)."""
+        north, east, _ = mat_vec(rot, m)
         return wrap_pi(self.gains.compass_dec - math.atan2(east, north))
 
     def _align(self, sample: ImuSample) -> None:
@@ -421,8 +365,18 @@ class MahonyFilter:
             self._align_heading()
 
     def _align_heading(self) -> None:
-        yaw_err = self._heading_error(self._q, self._mag)  # type: ignore[arg-type]
+        yaw_err = self._heading_error(quat_to_matrix(self._q), self._mag)  # type: ignore[arg-type]
         roll, pitch, yaw = quat_to_euler(self._q)
         self._q = euler_to_quat(roll, pitch, wrap_pi(yaw + yaw_err))
         self.heading_aligned = True
 
+
+def _low_pass(state: float, x: float, a: float) -> float:
+    """One step of the first-order low-pass y += a (x - y); the first value (state +inf)
+    starts it at x."""
+    return x if math.isinf(state) else state + a * (x - state)
+
+
+def _clamp(x: float, limit: float) -> float:
+    """x limited to [-limit, limit]."""
+    return max(-limit, min(limit, x))
