@@ -108,9 +108,7 @@ class Mixer:
 
     def mix(self, thrust: float, tx: float, ty: float, tz: float) -> MixerOutput:
         """Commands for total thrust ``thrust`` [N] and torque demands (tx, ty, tz) [N m] about
-        the FRD body axes.
-
-        The four rotors are written out (500 Hz)."""
+        the FRD body axes (the saturation steps of the module docstring)."""
         if not math.isfinite(thrust + tx + ty + tz):  # a NaN or inf in any of them
             for name, v in (("thrust", thrust), ("tx", tx), ("ty", ty), ("tz", tz)):
                 if not math.isfinite(v):
@@ -121,14 +119,13 @@ class Mixer:
         ax = tau_x * self._k_torque  # tau_x / 2lb
         ay = tau_y * self._k_torque  # tau_y / 2lb
         yw = tau_z * self._k_yaw  # tau_z / 4d
-        s_min, s_max, w_max = self._s_min, self._s_max, self._w_max
+        s_min, s_max = self._s_min, self._s_max
         span = s_max - s_min
         limit_roll = limit_pitch = limit_yaw = False
 
         # 1. roll/pitch parts of s1..s4 are (-ay, -ax, ay, ax); their span 2 max(|ax|, |ay|)
         #    must fit, else both are scaled by one factor (the torque keeps its direction)
-        abs_ax, abs_ay = abs(ax), abs(ay)
-        rp_span = 2.0 * max(abs_ax, abs_ay)
+        rp_span = 2.0 * max(abs(ax), abs(ay))
         if rp_span > span:
             scale = span / rp_span
             limit_roll = ax != 0.0
@@ -137,77 +134,26 @@ class Mixer:
             ay *= scale
             limit_yaw = yw != 0.0
             yw = 0.0
-        rp = (-ay, -ax, ay, ax)
-        ys = (-yw, yw, -yw, yw)  # the yaw part tau_z / 4d with its sign in s1..s4
+        # the inverse of eqs (38) and (41), rotor by rotor: s_i = T/4b + rp_i + ys_i
+        rp = [-ay, -ax, ay, ax]  # roll/pitch part: -tau_y/2lb, -tau_x/2lb, +tau_y/2lb, +tau_x/2lb
+        ys = [-yw, yw, -yw, yw]  # yaw part: -tau_z/4d for rotors 1 and 3, +tau_z/4d for 2, 4
 
-        # 2. yaw gives way first: the fractions k of the yaw part at which every s_i fits
-        #    around the demanded collective form an interval; take its top (at most 1)
-        k_lo, k_hi = 0.0, 1.0
-        base_lo, base_hi = s_min - coll, s_max - coll
-        for yi, rpi in zip(ys, rp):
-            room_lo = base_lo - rpi  # need room_lo <= k yi <= room_hi
-            room_hi = base_hi - rpi
-            if yi > 0.0:
-                t_lo, t_hi = room_lo / yi, room_hi / yi
-            elif yi < 0.0:
-                t_lo, t_hi = room_hi / yi, room_lo / yi
-            else:
-                if not room_lo <= 0.0 <= room_hi:
-                    k_lo, k_hi = 1.0, 0.0
-                continue
-            if t_lo > k_lo:
-                k_lo = t_lo
-            if t_hi < k_hi:
-                k_hi = t_hi
-        if k_lo <= k_hi:
-            k = k_hi
-        else:
-            #  no yaw fraction fits at the demanded collective, which must move anyway: keep
-            #  the most yaw whose span still fits, span(rp + k yaw) <= available span
-            k = 1.0
-            for i in range(4):
-                yi = ys[i]
-                for j in range(4):
-                    dy = yi - ys[j]
-                    if dy > 0.0:
-                        k = min(k, (span - (rp[i] - rp[j])) / dy)
-            k = max(0.0, k)
+        # 2. yaw gives way first: the largest fraction k of the yaw part that fits
+        k = _yaw_fraction(rp, ys, s_min - coll, s_max - coll, span)
         limit_yaw = limit_yaw or (yw != 0.0 and k < 1.0)
-        kyw = k * yw
-        p1, p2, p3, p4 = rp[0] - kyw, rp[1] + kyw, rp[2] - kyw, rp[3] + kyw
+        torque_parts = [rp_i + k * ys_i for rp_i, ys_i in zip(rp, ys)]
 
         # 3. then the collective is shifted into what remains
-        low = p1
-        if p2 < low:
-            low = p2
-        if p3 < low:
-            low = p3
-        if p4 < low:
-            low = p4
-        high = p1
-        if p2 > high:
-            high = p2
-        if p3 > high:
-            high = p3
-        if p4 > high:
-            high = p4
-        lo = s_min - low
-        hi = s_max - high
+        lo = s_min - min(torque_parts)
+        hi = s_max - max(torque_parts)
         limit_thrust_up = coll > hi
         limit_thrust_down = coll < lo
-        coll = min(hi, coll)
-        coll = max(lo, coll)
+        coll = max(lo, min(hi, coll))
 
-        sqrt = math.sqrt
-        s1, s2, s3, s4 = coll + p1, coll + p2, coll + p3, coll + p4
-        s1 = min(s_max, s1)
-        s2 = min(s_max, s2)
-        s3 = min(s_max, s3)
-        s4 = min(s_max, s4)
-        w1 = sqrt(max(s_min, s1))
-        w2 = sqrt(max(s_min, s2))
-        w3 = sqrt(max(s_min, s3))
-        w4 = sqrt(max(s_min, s4))
+        # s_i within [w_idle^2, w_max^2] (against rounding), w_i = sqrt(s_i), u_i = w_i / w_max
+        w1, w2, w3, w4 = [math.sqrt(max(s_min, min(s_max, coll + part)))
+                          for part in torque_parts]
+        w_max = self._w_max
         return MixerOutput(
             (w1 / w_max, w2 / w_max, w3 / w_max, w4 / w_max), (w1, w2, w3, w4), limit_roll,
             limit_pitch, limit_yaw, limit_thrust_up, limit_thrust_down,
@@ -223,3 +169,35 @@ class Mixer:
         tau_y = af.arm_length * af.thrust_coeff * (s3 - s1)
         tau_z = af.drag_coeff * (s2 + s4 - s1 - s3)
         return (thrust, tau_x, -tau_y, -tau_z)
+
+
+def _yaw_fraction(rp: list[float], ys: list[float], room_lo: float, room_hi: float,
+                  span: float) -> float:
+    """The fraction k in [0, 1] of the yaw parts ``ys`` kept (saturation step 2).
+
+    Every rotor must fit, room_lo <= rp_i + k ys_i <= room_hi with room_lo = s_min - T/4b,
+    room_hi = s_max - T/4b: each rotor bounds k from below and above, and the top of their
+    common interval (at most 1) is taken. When the interval is empty the collective has to
+    move anyway, and k is the largest fraction whose span still fits,
+    max_i,j (rp_i - rp_j + k (ys_i - ys_j)) <= span (at least 0)."""
+    k_lo, k_hi = 0.0, 1.0
+    for yi, rpi in zip(ys, rp):
+        lo = room_lo - rpi  # need lo <= k yi <= hi
+        hi = room_hi - rpi
+        if yi > 0.0:
+            k_lo = max(k_lo, lo / yi)
+            k_hi = min(k_hi, hi / yi)
+        elif yi < 0.0:
+            k_lo = max(k_lo, hi / yi)
+            k_hi = min(k_hi, lo / yi)
+        elif not lo <= 0.0 <= hi:
+            k_lo, k_hi = 1.0, 0.0
+    if k_lo <= k_hi:
+        return k_hi
+    k = 1.0
+    for yi, rpi in zip(ys, rp):
+        for yj, rpj in zip(ys, rp):
+            dy = yi - yj
+            if dy > 0.0:
+                k = min(k, (span - (rpi - rpj)) / dy)
+    return max(0.0, k)
