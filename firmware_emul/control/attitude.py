@@ -28,7 +28,7 @@ from typing import NamedTuple, Protocol
 from firmware_emul.control.airframe import DEFAULT_AIRFRAME, Airframe
 from firmware_emul.control.gains import DEG, ap, check_gains
 from firmware_emul.control.pid import Pid, PidGains
-from sitl.frames import wrap_pi
+from sitl.frames import mat_vec, p_b_s, wrap_pi
 
 Vec3 = tuple[float, float, float]
 STRUCTURES = ("cascade", "paper")
@@ -196,27 +196,11 @@ class AttitudeController:
         d_roll = g.atc_ang_rll_p * e_roll  # Euler-rate targets [rad/s]
         d_pitch = g.atc_ang_pit_p * e_pitch
         d_yaw = g.atc_ang_yaw_p * e_yaw + target.yaw_rate
-        # eq (13): Omega = P_B^S dTheta/dt, written out as sitl.frames.mat_vec(p_b_s(..))
-        # computes it, term by term (the 1.0 and 0.0 products included: bit-identical)
-        sf, cf = math.sin(roll), math.cos(roll)
-        st, ct = math.sin(pitch), math.cos(pitch)
-        p = 1.0 * d_roll + 0.0 * d_pitch + -st * d_yaw
-        q = 0.0 * d_roll + cf * d_pitch + (sf * ct) * d_yaw
-        r = 0.0 * d_roll + -sf * d_pitch + (cf * ct) * d_yaw
-        # each limited to +-ATC_RATE_*_MAX, 0 = no limit
-        lim = g.atc_rate_r_max
-        if not lim <= 0.0:
-            p = min(lim, p)
-            p = max(-lim, p)
-        lim = g.atc_rate_p_max
-        if not lim <= 0.0:
-            q = min(lim, q)
-            q = max(-lim, q)
-        lim = g.atc_rate_y_max
-        if not lim <= 0.0:
-            r = min(lim, r)
-            r = max(-lim, r)
-        return self.update_rates((p, q, r), state.rates, dt, limit)
+        # body-rate targets Omega = P_B^S dTheta/dt, eq (13), each limited to ATC_RATE_*_MAX
+        p, q, r = mat_vec(p_b_s(roll, pitch), (d_roll, d_pitch, d_yaw))
+        rate_target = (_limit(p, g.atc_rate_r_max), _limit(q, g.atc_rate_p_max),
+                       _limit(r, g.atc_rate_y_max))
+        return self.update_rates(rate_target, state.rates, dt, limit)
 
     def update_rates(
         self,
@@ -253,3 +237,7 @@ class AttitudeController:
         return TorqueDemand(af.ixx * alpha_x, af.iyy * alpha_y, af.izz * alpha_z,
                             (0.0, 0.0, 0.0))
 
+
+def _limit(rate: float, rate_max: float) -> float:
+    """``rate`` limited to +-``rate_max`` (an ATC_RATE_*_MAX); a limit of 0 is no limit."""
+    return max(-rate_max, min(rate_max, rate)) if rate_max > 0.0 else rate
