@@ -129,11 +129,9 @@ class AltitudeFilter:
         attitude estimate. Before the first baro sample this only notes the time."""
         if not math.isfinite(accel_up):
             raise ValueError(f"vertical acceleration must be finite, got {accel_up!r}")
-        # the state read into locals once: this runs at every IMU sample
         prev = self._t_accel_us
         self._t_accel_us = t_us
-        if t_us > self._t_us:
-            self._t_us = t_us
+        self._t_us = max(self._t_us, t_us)
         if prev is None or self.reference_pa is None:
             return
         dt = (t_us - prev) * 1e-6

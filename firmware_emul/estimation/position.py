@@ -98,6 +98,18 @@ class _Axis:
         self.p, self.v = p, v
         self.ppp, self.ppv, self.pvv = var_p, 0.0, var_v
 
+    def predict(self, a: float, dt: float, q: float) -> None:
+        """x <- F x + B a, P <- F P F' + Q over ``dt`` [s] with the acceleration ``a``
+        [m/s^2]; Q is that of continuous white acceleration of density ``q`` [m^2/s^3]."""
+        dt2 = dt * dt
+        v = self.v
+        self.p += v * dt + 0.5 * a * dt2
+        self.v = v + a * dt
+        ppv, pvv = self.ppv, self.pvv
+        self.ppp = self.ppp + 2.0 * dt * ppv + dt2 * pvv + q * dt2 * dt / 3.0
+        self.ppv = ppv + dt * pvv + q * dt2 / 2.0
+        self.pvv = pvv + q * dt
+
     def correct_position(self, z: float, r: float) -> None:
         s = self.ppp + r
         kp, kv = self.ppp / s, self.ppv / s
@@ -182,8 +194,7 @@ class PositionFilter:
                              f"{accel_east!r}")
         prev = self._t_accel_us
         self._t_accel_us = t_us
-        if t_us > self._t_us:  # max(self._t_us, t_us)
-            self._t_us = t_us
+        self._t_us = max(self._t_us, t_us)
         n, e = self._north, self._east
         if prev is None or n is None or e is None:
             return
@@ -191,22 +202,8 @@ class PositionFilter:
         if dt <= 0.0:
             raise ValueError(f"acceleration sample time must increase: {t_us} after {prev}")
         q = self.gains.accel_noise ** 2
-        # The prediction x <- F x + B a, P <- F P F' + Q of both axes, written out (this runs
-        # at every IMU sample); the terms of Q and F that do not depend on the axis are
-        # formed once, in the same operations as per axis.
-        dt2 = dt * dt
-        two_dt = 2.0 * dt
-        q_pp = q * dt2 * dt / 3.0  # Q for continuous white acceleration of density q
-        q_pv = q * dt2 / 2.0
-        q_vv = q * dt
-        for axis, a in ((n, accel_north), (e, accel_east)):
-            v = axis.v
-            axis.p += v * dt + 0.5 * a * dt2
-            axis.v = v + a * dt
-            ppv, pvv = axis.ppv, axis.pvv
-            axis.ppp = axis.ppp + two_dt * ppv + dt2 * pvv + q_pp
-            axis.ppv = ppv + dt * pvv + q_pv
-            axis.pvv = pvv + q_vv
+        n.predict(accel_north, dt, q)
+        e.predict(accel_east, dt, q)
 
     def estimate(self) -> PositionEstimate:
         """The current estimate (zeros and invalid before the first usable fix)."""
