@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sitl.frames import Vec3
+from sitl.frames import Vec3, flu_to_frd, rates_paper_to_frd
 from sitl.physics.sensors.noise import (
     DriftingBias,
     GaussianStream,
@@ -193,9 +193,8 @@ class ImuModel:
             self._heating_excess_k += (
                 self.params.self_heating_k - self._heating_excess_k
             ) * self._heating_gain
-        # FLU -> FRD (frames.rates_paper_to_frd and flu_to_frd), inline for speed.
-        p, q, r = wx, -wy, -wz
-        ax, ay, az = fx, -fy, -fz
+        p, q, r = rates_paper_to_frd(wx, wy, wz)  # FLU -> FRD
+        ax, ay, az = flu_to_frd(specific_force_b)
         std = self._gyro_std
         if std > 0.0:
             gyro = (bg_p + p + std * nxt(), bg_q + q + std * nxt(), bg_r + r + std * nxt())
