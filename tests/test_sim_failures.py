@@ -14,16 +14,23 @@ from types import SimpleNamespace
 import pytest
 
 from firmware_emul.firmware import Firmware
+from firmware_emul.hal.board import Board
 from firmware_emul.hal.faults import NO_FAULTS, SensorFaults
 from firmware_emul.vehicle.modes import Mode
 from firmware_emul.vehicle.param_defs import default_store
 from firmware_emul.vehicle.sim_params import (
+    FAILURE_TYPE_DELAYED,
+    FAILURE_TYPE_GARBAGE,
+    FAILURE_TYPE_INTERMITTENT,
     FAILURE_TYPE_OFF,
     FAILURE_TYPE_OK,
+    FAILURE_TYPE_SLOW,
     FAILURE_TYPE_STUCK,
     FAILURE_TYPE_WRONG,
     FAILURE_UNIT_SENSOR_BARO,
     FAILURE_UNIT_SENSOR_GPS,
+    FAILURE_UNIT_SENSOR_GYRO,
+    FAILURE_UNIT_SENSOR_MAG,
     FAILURE_UNIT_SYSTEM_BATTERY,
     FAILURE_UNIT_SYSTEM_MOTOR,
     failure_params,
@@ -117,7 +124,10 @@ def test_every_sim_parameter_has_arducopter_name_and_default() -> None:
                 "SIM_TWIST_TIME": 0, "SIM_GPS_DISABLE": 0, "SIM_GPS_GLITCH_X": 0.0,
                 "SIM_BARO_DISABLE": 0, "SIM_BARO_DRIFT": 0.0, "SIM_BARO_GLITCH": 0.0,
                 "SIM_BARO_FREEZE": 0, "SIM_MAG1_FAIL": 0, "SIM_GYR_FAIL_MSK": 0,
-                "SIM_ACC_FAIL_MSK": 0, "SIM_RC_FAIL": 0, "SIM_BATT_VOLTAGE": 16.8}
+                "SIM_ACC_FAIL_MSK": 0, "SIM_RC_FAIL": 0, "SIM_BATT_VOLTAGE": 16.8,
+                # ArduPilot 4.5+ names of the first GPS (libraries/SITL/SIM_GPS.cpp)
+                "SIM_GPS1_ENABLE": 1, "SIM_GPS1_GLTCH_X": 0.0, "SIM_GPS1_GLTCH_Y": 0.0,
+                "SIM_GPS1_GLTCH_Z": 0.0, "SIM_GPS1_HZ": 5, "SIM_GPS1_BYTELOS": 0.0}
     assert {name: store.get(name) for name in expected} == expected
 
 
@@ -215,6 +225,114 @@ def test_gps_glitch_offsets_the_fix_and_gps_disable_stops_it() -> None:
     assert not fw.position_valid
 
 
+def test_gps1_names_no_lock_and_glitch_as_ardupilot_45() -> None:
+    sim = on_the_ground()
+    fw = sim.firmware
+    before = fw.sensors.gps.latest()
+    fw.params.set_many({"SIM_GPS1_GLTCH_Y": 0.001, "SIM_GPS_GLITCH_Y": 0.0005})
+    sim.run_for(0.5)
+    after = fw.sensors.gps.latest()
+    assert after.lon_deg - before.lon_deg == pytest.approx(0.0015, abs=2e-6)  # the two add
+    fw.params.set("SIM_GPS1_ENABLE", 0)
+    sim.run_for(1.5)
+    fix = fw.sensors.gps.latest()
+    assert (fix.fix_type, fix.num_sats) == (0, 3)  # still talking, without a fix
+    assert fw.health().gps[2] and not fw.position_valid
+    fw.params.set("SIM_GPS1_ENABLE", 1)
+    sim.run_for(1.0)
+    assert fw.sensors.gps.latest().fix_type == 3 and fw.position_valid
+
+
+def test_gps_freeze_repeats_one_fix_with_new_times() -> None:
+    sim = on_the_ground()
+    fw = sim.firmware
+    fw.params.set("SIM_GPS1_FREEZE", 1)
+    fixes = []
+    for _ in range(8):
+        sim.run_for(0.2)
+        fixes.append(fw.sensors.gps.latest())
+    assert len({(f.lat_deg, f.lon_deg, f.alt_msl_m, f.vel_ned) for f in fixes[1:]}) == 1
+    assert len({f.t_us for f in fixes}) == len(fixes)
+    fw.params.set("SIM_GPS1_FREEZE", 0)
+    moving = []
+    for _ in range(8):
+        sim.run_for(0.2)
+        moving.append(fw.sensors.gps.latest().alt_msl_m)
+    assert len(set(moving)) > 1  # the receiver's noise again
+
+
+def gps_frames(seconds: float) -> list[SensorFrame]:
+    """Frames every 2 ms with a fix every 200 ms (as the physics sends them), north at 1 m/s."""
+    frames = []
+    for k in range(1, round(seconds / 0.002) + 1):
+        t = k * 2000
+        fix = (GpsSample(t, 52.0 + t * 1e-11, 17.0, 60.0, (1.0, 0.0, 0.0), 3, 12, 0.5, 0.8, 0.1)
+               if t % 200_000 == 0 else None)
+        frames.append(SensorFrame(k, t, (), gps=fix))
+    return frames
+
+
+def frames_sent_at(faults: SensorFaults, seconds: float) -> list[int]:
+    """The frame times [us] at which the receiver sends a NAV-PVT, with ``faults`` set."""
+    board = Board()
+    board.set_faults(faults)
+    sent = []
+    for frame in gps_frames(seconds):
+        before = board.ublox.frames_sent
+        board.feed(frame)
+        board.gps_uart.read()
+        if board.ublox.frames_sent > before:
+            sent.append(frame.t_us)
+    return sent
+
+
+def test_gps_rate_and_lag_thin_and_delay_the_fixes() -> None:
+    assert frames_sent_at(SensorFaults(), 2.0) == [200_000 * k for k in range(1, 11)]
+    assert frames_sent_at(SensorFaults(gps_rate_hz=1.0), 3.0) == [200_000, 1_200_000, 2_200_000]
+    assert frames_sent_at(SensorFaults(gps_rate_hz=2.0), 1.2) == [200_000, 800_000]
+    assert frames_sent_at(SensorFaults(gps_lag_us=500_000), 1.2) == [700_000, 900_000, 1_100_000]
+
+
+def test_gps_byte_loss_costs_whole_fixes_and_is_seeded() -> None:
+    lossy = SensorFaults(gps_byte_loss=0.01)
+    counts = []
+    for _ in range(2):
+        board = Board()
+        board.set_faults(lossy)
+        received = 0
+        for frame in gps_frames(20.0):
+            board.feed(frame)
+            received += len(board.gps_uart.read())
+        counts.append(received)
+    assert counts[0] == counts[1]  # the same seed, the same bytes lost
+    frame_len = 6 + 92 + 2
+    assert 0.98 * 100 * frame_len < counts[0] < 0.999 * 100 * frame_len
+    sim = on_the_ground()
+    fw = sim.firmware
+    fw.params.set("SIM_GPS1_BYTELOS", 1.0)
+    received = fw.sensors.gps.health().samples
+    sim.run_for(20.0)
+    got = fw.sensors.gps.health().samples - received
+    assert 15 < got < 70  # of 100 sent: a frame of 100 bytes survives 1 % loss 37 % of times
+
+
+def test_battery_monitor_off_and_wrong_voltage() -> None:
+    sim = on_the_ground()
+    fw = sim.firmware
+    volts = fw.battery_voltage
+    fw.params.set("SIM_BATT_V_OFS", -2.0)
+    sim.run_for(0.5)
+    assert fw.battery_voltage == pytest.approx(volts - 2.0, abs=0.05)
+    assert fw.health().battery[2]
+    fw.params.set("SIM_BATT_FAIL", 1)
+    sim.run_for(1.5)
+    assert not fw.health().battery[2]  # no data: the power monitor is off its bus
+    assert fw.sensors.battery.health().error_count > 0
+    fw.params.set_many({"SIM_BATT_FAIL": 0, "SIM_BATT_V_OFS": 0.0})
+    sim.run_for(1.0)
+    assert fw.health().battery[2] and fw.battery_voltage == pytest.approx(volts, abs=0.05)
+
+
 def test_baro_glitch_drift_and_freeze_are_what_the_pressure_reads() -> None:
     faults = SensorFaults(baro_glitch_m=10.0, baro_drift_mps=0.5, baro_drift_start_us=1_000_000)
     sample = BaroSample(3_000_000, 100_000.0, 15.0)
@@ -295,15 +413,40 @@ def test_injected_failures_map_onto_the_sim_parameters() -> None:
         "SIM_ENGINE_FAIL": 4, "SIM_ENGINE_MUL": 0.0}
     assert failure_params(FAILURE_UNIT_SYSTEM_MOTOR, FAILURE_TYPE_OK, 0,
                           {**current, "SIM_ENGINE_FAIL": 5}) == {"SIM_ENGINE_FAIL": 0}
-    for unsupported in ((FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_WRONG, 0),
+    made = {(unit, kind): failure_params(unit, kind, 0, current) for unit, kind in (
+        (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_STUCK), (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_WRONG),
+        (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_SLOW), (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_DELAYED),
+        (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_INTERMITTENT),
+        (FAILURE_UNIT_SENSOR_BARO, FAILURE_TYPE_WRONG),
+        (FAILURE_UNIT_SENSOR_BARO, FAILURE_TYPE_GARBAGE),
+        (FAILURE_UNIT_SENSOR_MAG, FAILURE_TYPE_WRONG),
+        (FAILURE_UNIT_SYSTEM_BATTERY, FAILURE_TYPE_OFF),
+        (FAILURE_UNIT_SYSTEM_BATTERY, FAILURE_TYPE_WRONG))}
+    assert list(made.values()) == [
+        {"SIM_GPS1_FREEZE": 1}, {"SIM_GPS1_GLTCH_X": 0.0003}, {"SIM_GPS1_HZ": 1},
+        {"SIM_GPS1_LAG_MS": 500}, {"SIM_GPS1_BYTELOS": 1.0}, {"SIM_BARO_GLITCH": 5.0},
+        {"SIM_BARO_RND": 20.0}, {"SIM_MAG1_OFS_X": 200.0}, {"SIM_BATT_FAIL": 1},
+        {"SIM_BATT_V_OFS": -2.0}]
+    for unsupported in ((FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_GARBAGE, 0),
                         (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_OFF, 2),  # one GPS only
                         (FAILURE_UNIT_SYSTEM_MOTOR, FAILURE_TYPE_OFF, 5),
-                        (FAILURE_UNIT_SYSTEM_BATTERY, FAILURE_TYPE_OFF, 0),
+                        (FAILURE_UNIT_SYSTEM_BATTERY, FAILURE_TYPE_STUCK, 0),
+                        (FAILURE_UNIT_SENSOR_GYRO, FAILURE_TYPE_WRONG, 0),
                         (77, FAILURE_TYPE_OK, 0)):
         assert failure_params(*unsupported, current) is None
-    for values in (failure_params(FAILURE_UNIT_SENSOR_BARO, FAILURE_TYPE_OK, 0, current),
-                   failure_params(FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_OK, 0, current)):
+    for values in made.values():
         store.set_many(values)  # every value of the table is in its parameter's range
+    # OK clears the unit: its first parameters always (a GCS sees the same PARAM_VALUEs as
+    # before the newer ones existed), a newer one only when it is set
+    assert failure_params(FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_OK, 0, default_store().values()
+                          ) == {"SIM_GPS_DISABLE": 0, "SIM_GPS_GLITCH_X": 0.0,
+                                "SIM_GPS_GLITCH_Y": 0.0, "SIM_GPS_GLITCH_Z": 0.0}
+    cleared = failure_params(FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_OK, 0, store.values())
+    assert cleared is not None and cleared["SIM_GPS1_FREEZE"] == 0 and cleared["SIM_GPS1_HZ"] == 5
+    for unit in (FAILURE_UNIT_SENSOR_GPS, FAILURE_UNIT_SENSOR_BARO, FAILURE_UNIT_SENSOR_MAG,
+                 FAILURE_UNIT_SYSTEM_BATTERY):
+        store.set_many(failure_params(unit, FAILURE_TYPE_OK, 0, store.values()))
+    assert store.values() == default_store().values()
 
 
 # --- MAVLink: PARAM_SET and MAV_CMD_INJECT_FAILURE on a real socket ------------------------
@@ -362,7 +505,7 @@ def test_inject_failure_over_mavlink_acks_sets_params_and_clears_the_health_bit(
     sim.run_for(0.5)
     assert _sys_status(sim, gcs).onboard_control_sensors_health & baro_bit
     # a failure this vehicle cannot make, and parameters that are not integers
-    gcs.mav.command_long_send(1, 1, 420, 0, FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_WRONG, 0,
+    gcs.mav.command_long_send(1, 1, 420, 0, FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_GARBAGE, 0,
                               0, 0, 0, 0)
     assert _wait(sim, gcs, lambda m: m.get_type() == "COMMAND_ACK").result == 3  # UNSUPPORTED
     gcs.mav.command_long_send(1, 1, 420, 0, 3.5, float("nan"), 0, 0, 0, 0, 0)

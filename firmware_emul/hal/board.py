@@ -20,6 +20,7 @@ would on a real board.
 from __future__ import annotations
 
 import random
+from collections import deque
 from dataclasses import dataclass, field
 
 from firmware_emul.hal.clock import SimClock
@@ -33,7 +34,7 @@ from firmware_emul.hal.i2c import I2cBus
 from firmware_emul.hal.scheduler import Scheduler
 from firmware_emul.hal.serial import Uart
 from firmware_emul.hal.spi import SpiBus
-from sitl.samples import SensorFrame
+from sitl.samples import GpsSample, SensorFrame
 
 IMU_CS = 0
 BARO_CS = 1
@@ -95,6 +96,11 @@ class Board:
         self.faults = NO_FAULTS
         #: the random draws of the sensor failures (noise), seeded by the run
         self.noise = noise if noise is not None else fault_noise(0)
+        # a failing GPS: the fix a freeze repeats, fixes waiting out a lag, the last time
+        # [us] a fix went out (a lowered rate)
+        self._gps_held: GpsSample | None = None
+        self._gps_lagging: deque[GpsSample] = deque()
+        self._gps_sent_us: int | None = None
 
     def set_faults(self, faults: SensorFaults) -> None:
         """Make the chips fail (or recover) as ``faults`` says, from now on: a failed baro
@@ -109,6 +115,15 @@ class Board:
                 self.i2c.detach(HMC5883L_ADDRESS)
             else:
                 self.i2c.attach(HMC5883L_ADDRESS, self.hmc5883l)
+        if self.ina226 is not None and faults.battery_disabled != self.faults.battery_disabled:
+            if faults.battery_disabled:
+                self.i2c.detach(INA226_ADDRESS)
+            else:
+                self.i2c.attach(INA226_ADDRESS, self.ina226)
+        if not faults.gps_frozen:
+            self._gps_held = None
+        if not faults.gps_lag_us:
+            self._gps_lagging.clear()
         self.faults = faults
 
     def feed(self, frame: SensorFrame) -> None:
@@ -141,11 +156,42 @@ class Board:
             draw = 2.0 * self.noise.random() - 1.0 if faults.baro_noise_m else 0.0
             self.ms5611.feed(faults.baro_sample(frame.baro, draw))
         if frame.power is not None and self.ina226 is not None:
-            self.ina226.feed(frame.power)
+            self.ina226.feed(faults.power_sample(frame.power))
         if frame.mag is not None and self.hmc5883l is not None:
             self.hmc5883l.feed(faults.mag_sample(frame.mag))
-        if frame.gps is not None and self.ublox is not None and not faults.gps_disabled:
-            self.ublox.feed(faults.gps_sample(frame.gps))
+        if self.ublox is not None and not faults.gps_disabled:
+            self._feed_failing_gps(frame.gps, frame.t_us)
+
+    def _feed_failing_gps(self, fix: GpsSample | None, t_us: int) -> None:
+        """The GPS with failures: frozen, lagging, thinned, glitched, without lock, losing
+        bytes (hal.faults), in that order; ``fix`` the frame's fix (None: none this frame),
+        ``t_us`` the frame's time [us]."""
+        faults = self.faults
+        ublox = self.ublox
+        assert ublox is not None
+        if fix is not None and faults.gps_frozen:
+            if self._gps_held is None:
+                self._gps_held = fix
+            fix = self._gps_held._replace(t_us=fix.t_us)
+        if faults.gps_lag_us:
+            if fix is not None:
+                self._gps_lagging.append(fix)
+            lagging = self._gps_lagging
+            fix = None
+            if lagging and lagging[0].t_us + faults.gps_lag_us <= t_us:
+                fix = lagging.popleft()  # one a frame: fixes are 200 ms apart, frames 2 ms
+        if fix is None:
+            return
+        if faults.gps_rate_hz > 0.0:
+            period_us = round(1e6 / faults.gps_rate_hz)
+            # a millisecond of slack: the physics' fixes are 200 ms apart to the microsecond
+            if self._gps_sent_us is not None and fix.t_us - self._gps_sent_us < period_us - 1000:
+                return
+        self._gps_sent_us = fix.t_us
+        if faults.gps_byte_loss > 0.0:
+            ublox.feed_lossy(faults.gps_sample(fix), faults.gps_byte_loss, self.noise)
+        else:
+            ublox.feed(faults.gps_sample(fix))
 
     def step(self, frame: SensorFrame) -> int:
         """Feed ``frame``, then run the scheduler to ``frame.t_us``; returns tasks run."""

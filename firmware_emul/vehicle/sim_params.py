@@ -46,10 +46,16 @@ PHYSICAL_PARAMS: dict[str, int] = {
 #: The parameters of the board's sensor failures (hal.faults).
 SENSOR_PARAMS: tuple[str, ...] = (
     "SIM_GPS_DISABLE", "SIM_GPS_GLITCH_X", "SIM_GPS_GLITCH_Y", "SIM_GPS_GLITCH_Z",
+    "SIM_GPS1_ENABLE", "SIM_GPS1_GLTCH_X", "SIM_GPS1_GLTCH_Y", "SIM_GPS1_GLTCH_Z",
+    "SIM_GPS1_HZ", "SIM_GPS1_LAG_MS", "SIM_GPS1_BYTELOS", "SIM_GPS1_FREEZE",
     "SIM_BARO_DISABLE", "SIM_BARO_DRIFT", "SIM_BARO_GLITCH", "SIM_BARO_FREEZE", "SIM_BARO_RND",
     "SIM_MAG1_FAIL", "SIM_MAG1_OFS_X", "SIM_MAG1_OFS_Y", "SIM_MAG1_OFS_Z",
-    "SIM_GYR_FAIL_MSK", "SIM_ACC_FAIL_MSK",
+    "SIM_GYR_FAIL_MSK", "SIM_ACC_FAIL_MSK", "SIM_BATT_FAIL", "SIM_BATT_V_OFS",
 )
+
+#: The rate [Hz] at which the physics computes GPS fixes: SIM_GPS1_HZ at or above it thins
+#: nothing.
+GPS_RECEIVER_HZ = 5.0
 
 #: The time parameters of a push and a twist: setting one above 0 starts it, and the
 #: firmware sets it back to 0 when it is over (as ArduPilot does).
@@ -90,9 +96,17 @@ def sim_settings(params: ParamStore, groups: int) -> SimSettings:
 def sensor_faults(params: ParamStore, baro_drift_start_us: int) -> SensorFaults:
     """The board's sensor failures the SIM_* parameters ask for (NO_FAULTS when none)."""
     f = params.as_float
+    hz = f("SIM_GPS1_HZ")
     faults = SensorFaults(
         gps_disabled=bool(params.get("SIM_GPS_DISABLE")),
-        gps_glitch=(f("SIM_GPS_GLITCH_X"), f("SIM_GPS_GLITCH_Y"), f("SIM_GPS_GLITCH_Z")),
+        gps_no_lock=not params.get("SIM_GPS1_ENABLE"),
+        gps_glitch=(f("SIM_GPS_GLITCH_X") + f("SIM_GPS1_GLTCH_X"),
+                    f("SIM_GPS_GLITCH_Y") + f("SIM_GPS1_GLTCH_Y"),
+                    f("SIM_GPS_GLITCH_Z") + f("SIM_GPS1_GLTCH_Z")),
+        gps_frozen=bool(params.get("SIM_GPS1_FREEZE")),
+        gps_rate_hz=hz if hz < GPS_RECEIVER_HZ else 0.0,
+        gps_lag_us=int(params.get("SIM_GPS1_LAG_MS")) * 1000,
+        gps_byte_loss=f("SIM_GPS1_BYTELOS") / 100.0,
         baro_disabled=bool(params.get("SIM_BARO_DISABLE")),
         baro_frozen=bool(params.get("SIM_BARO_FREEZE")),
         baro_glitch_m=f("SIM_BARO_GLITCH"),
@@ -104,6 +118,8 @@ def sensor_faults(params: ParamStore, baro_drift_start_us: int) -> SensorFaults:
                           f("SIM_MAG1_OFS_Z") * 1e-3),
         imu_stopped=bool(int(params.get("SIM_GYR_FAIL_MSK")) & 1
                          or int(params.get("SIM_ACC_FAIL_MSK")) & 1),
+        battery_disabled=bool(params.get("SIM_BATT_FAIL")),
+        battery_voltage_offset_v=f("SIM_BATT_V_OFS"),
     )
     return NO_FAULTS if faults == NO_FAULTS else faults
 
@@ -141,26 +157,59 @@ TYPE_NAMES: dict[int, str] = {
     FAILURE_TYPE_DELAYED: "DELAYED", FAILURE_TYPE_INTERMITTENT: "INTERMITTENT",
 }
 
-#: (unit, type) -> the SIM_* parameter values that make (or clear) that failure.
-FAILURE_TABLE: dict[tuple[int, int], dict[str, ParamValue]] = {
-    (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_OK): {
+#: unit -> the SIM_* parameters of its failures and the values that clear them (OK). OK
+#: sets the first ones listed (``ALWAYS_CLEARED``) always, so a GCS sees them as before the
+#: SIM_GPS1_*, SIM_BATT_* and BARO/MAG WRONG entries existed, and each other one only when
+#: it is not cleared already.
+CLEAR_VALUES: dict[int, dict[str, ParamValue]] = {
+    FAILURE_UNIT_SENSOR_GPS: {
         "SIM_GPS_DISABLE": 0, "SIM_GPS_GLITCH_X": 0.0, "SIM_GPS_GLITCH_Y": 0.0,
-        "SIM_GPS_GLITCH_Z": 0.0},
-    (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_OFF): {"SIM_GPS_DISABLE": 1},
-    (FAILURE_UNIT_SENSOR_BARO, FAILURE_TYPE_OK): {
+        "SIM_GPS_GLITCH_Z": 0.0, "SIM_GPS1_ENABLE": 1, "SIM_GPS1_GLTCH_X": 0.0,
+        "SIM_GPS1_GLTCH_Y": 0.0, "SIM_GPS1_GLTCH_Z": 0.0, "SIM_GPS1_HZ": 5,
+        "SIM_GPS1_LAG_MS": 0, "SIM_GPS1_BYTELOS": 0.0, "SIM_GPS1_FREEZE": 0},
+    FAILURE_UNIT_SENSOR_BARO: {
         "SIM_BARO_DISABLE": 0, "SIM_BARO_FREEZE": 0, "SIM_BARO_GLITCH": 0.0,
         "SIM_BARO_DRIFT": 0.0, "SIM_BARO_RND": 0.0},
+    FAILURE_UNIT_SENSOR_MAG: {
+        "SIM_MAG1_FAIL": 0, "SIM_MAG1_OFS_X": 0.0, "SIM_MAG1_OFS_Y": 0.0, "SIM_MAG1_OFS_Z": 0.0},
+    FAILURE_UNIT_SENSOR_GYRO: {"SIM_GYR_FAIL_MSK": 0},
+    FAILURE_UNIT_SENSOR_ACCEL: {"SIM_ACC_FAIL_MSK": 0},
+    FAILURE_UNIT_SYSTEM_RC_SIGNAL: {"SIM_RC_FAIL": 0},
+    FAILURE_UNIT_SYSTEM_BATTERY: {"SIM_BATT_FAIL": 0, "SIM_BATT_V_OFS": 0.0},
+}
+ALWAYS_CLEARED = frozenset({
+    "SIM_GPS_DISABLE", "SIM_GPS_GLITCH_X", "SIM_GPS_GLITCH_Y", "SIM_GPS_GLITCH_Z",
+    "SIM_BARO_DISABLE", "SIM_BARO_FREEZE", "SIM_BARO_GLITCH", "SIM_BARO_DRIFT", "SIM_BARO_RND",
+    "SIM_MAG1_FAIL", "SIM_MAG1_OFS_X", "SIM_MAG1_OFS_Y", "SIM_MAG1_OFS_Z",
+    "SIM_GYR_FAIL_MSK", "SIM_ACC_FAIL_MSK", "SIM_RC_FAIL", "SIM_BATT_FAIL", "SIM_BATT_V_OFS",
+})
+
+#: What a WRONG reading is: the GPS 0.0003 deg (33 m) north, the barometer 5 m high, the
+#: compass 200 mGauss off on body x (about 20 deg of heading here), the battery 2 V low.
+GPS_WRONG_LAT_DEG = 0.0003
+BARO_WRONG_M = 5.0
+MAG_WRONG_MGAUSS = 200.0
+BATT_WRONG_V = -2.0
+
+#: (unit, type) -> the SIM_* parameter values that make that failure (OK: CLEAR_VALUES).
+FAILURE_TABLE: dict[tuple[int, int], dict[str, ParamValue]] = {
+    (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_OFF): {"SIM_GPS_DISABLE": 1},
+    (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_STUCK): {"SIM_GPS1_FREEZE": 1},
+    (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_WRONG): {"SIM_GPS1_GLTCH_X": GPS_WRONG_LAT_DEG},
+    (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_SLOW): {"SIM_GPS1_HZ": 1},
+    (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_DELAYED): {"SIM_GPS1_LAG_MS": 500},
+    (FAILURE_UNIT_SENSOR_GPS, FAILURE_TYPE_INTERMITTENT): {"SIM_GPS1_BYTELOS": 1.0},
     (FAILURE_UNIT_SENSOR_BARO, FAILURE_TYPE_OFF): {"SIM_BARO_DISABLE": 1},
     (FAILURE_UNIT_SENSOR_BARO, FAILURE_TYPE_STUCK): {"SIM_BARO_FREEZE": 1},
-    (FAILURE_UNIT_SENSOR_MAG, FAILURE_TYPE_OK): {
-        "SIM_MAG1_FAIL": 0, "SIM_MAG1_OFS_X": 0.0, "SIM_MAG1_OFS_Y": 0.0, "SIM_MAG1_OFS_Z": 0.0},
+    (FAILURE_UNIT_SENSOR_BARO, FAILURE_TYPE_WRONG): {"SIM_BARO_GLITCH": BARO_WRONG_M},
+    (FAILURE_UNIT_SENSOR_BARO, FAILURE_TYPE_GARBAGE): {"SIM_BARO_RND": 20.0},
     (FAILURE_UNIT_SENSOR_MAG, FAILURE_TYPE_OFF): {"SIM_MAG1_FAIL": 1},
-    (FAILURE_UNIT_SENSOR_GYRO, FAILURE_TYPE_OK): {"SIM_GYR_FAIL_MSK": 0},
+    (FAILURE_UNIT_SENSOR_MAG, FAILURE_TYPE_WRONG): {"SIM_MAG1_OFS_X": MAG_WRONG_MGAUSS},
     (FAILURE_UNIT_SENSOR_GYRO, FAILURE_TYPE_OFF): {"SIM_GYR_FAIL_MSK": 1},
-    (FAILURE_UNIT_SENSOR_ACCEL, FAILURE_TYPE_OK): {"SIM_ACC_FAIL_MSK": 0},
     (FAILURE_UNIT_SENSOR_ACCEL, FAILURE_TYPE_OFF): {"SIM_ACC_FAIL_MSK": 1},
-    (FAILURE_UNIT_SYSTEM_RC_SIGNAL, FAILURE_TYPE_OK): {"SIM_RC_FAIL": 0},
     (FAILURE_UNIT_SYSTEM_RC_SIGNAL, FAILURE_TYPE_OFF): {"SIM_RC_FAIL": 1},
+    (FAILURE_UNIT_SYSTEM_BATTERY, FAILURE_TYPE_OFF): {"SIM_BATT_FAIL": 1},
+    (FAILURE_UNIT_SYSTEM_BATTERY, FAILURE_TYPE_WRONG): {"SIM_BATT_V_OFS": BATT_WRONG_V},
 }
 
 MOTOR_COUNT = 4
@@ -185,5 +234,11 @@ def failure_params(unit: int, failure_type: int, instance: int,
         return {"SIM_ENGINE_FAIL": mask & ~bits}
     if instance not in (0, 1):
         return None
+    if failure_type == FAILURE_TYPE_OK:
+        cleared = CLEAR_VALUES.get(unit)
+        if cleared is None:
+            return None
+        return {name: value for name, value in cleared.items()
+                if name in ALWAYS_CLEARED or current[name] != value}
     values = FAILURE_TABLE.get((unit, failure_type))
     return dict(values) if values is not None else None

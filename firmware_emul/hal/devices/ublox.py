@@ -17,6 +17,7 @@ flags say date, time and fully resolved; gnssFixOK is set for 2D and 3D fixes.
 from __future__ import annotations
 
 import math
+import random
 import struct
 from dataclasses import dataclass
 from datetime import datetime, timedelta, timezone
@@ -118,4 +119,12 @@ class UbloxGps:
         self.uart.device_read()
         payload = encode_nav_pvt(sample, self.params)
         self.uart.device_write(ubx_frame(CLASS_NAV, ID_NAV_PVT, payload))
+        self.frames_sent += 1
+
+    def feed_lossy(self, sample: GpsSample, loss: float, rng: random.Random) -> None:
+        """``feed`` on a line that loses each byte with probability ``loss`` (one draw of
+        ``rng`` per byte): a frame that lost a byte fails its checksum in the driver."""
+        self.uart.device_read()
+        frame = ubx_frame(CLASS_NAV, ID_NAV_PVT, encode_nav_pvt(sample, self.params))
+        self.uart.device_write(bytes(b for b in frame if rng.random() >= loss))
         self.frames_sent += 1
