@@ -52,10 +52,15 @@ from firmware_emul.flight import (
 from firmware_emul.hal.board import Board, BoardConfig
 from firmware_emul.hal.faults import fault_noise, fault_noise_seed
 from firmware_emul.logger.onboard import (
+    ARM_METHOD_CRASH,
+    ARM_METHOD_DISARMDELAY,
+    ARM_METHOD_LANDED,
+    ARM_METHOD_MAVLINK,
     ERR_FLIGHT_MODE,
     EV_LAND_COMPLETE,
     EV_NOT_LANDED,
     OnboardLogger,
+    failsafe_disarm_method,
 )
 from firmware_emul.logger.storage import LogStorage
 from firmware_emul.vehicle.arming import Arming, ArmingConfig, PrearmInputs
@@ -567,7 +572,9 @@ class Firmware:
         if self.logger is not None and self.landed != was_landed and self.arming.armed:
             self.logger.event(EV_LAND_COMPLETE if self.landed else EV_NOT_LANDED)
         if status.disarm and self.arming.armed:
-            self._disarm(f"Disarming: {status.disarm_reason}")
+            self._disarm(f"Disarming: {status.disarm_reason}",
+                         method=ARM_METHOD_LANDED if status.disarm_reason == "landed"
+                         else ARM_METHOD_DISARMDELAY)
         elif self.landed and not was_landed:
             self.touched_down = True
             self._text(MAV_SEVERITY_INFO, "Landed")
@@ -578,7 +585,7 @@ class Firmware:
                                         error, att.accel_ned)
         if crash is not None:
             self._text(MAV_SEVERITY_EMERGENCY, crash)
-            self._disarm("Disarming: crash", force=True)
+            self._disarm("Disarming: crash", force=True, method=ARM_METHOD_CRASH)
 
     def _failsafes(self) -> None:
         if self._pulse_end_us:
@@ -656,7 +663,8 @@ class Firmware:
             self.logger.failsafe(event.source, event.triggered)
         self._text(event.severity, event.message)
         if event.action == FailsafeAction.DISARM:
-            self._disarm("Disarming: failsafe", force=True)
+            self._disarm("Disarming: failsafe", force=True,
+                         method=failsafe_disarm_method(event.source))
         elif event.mode is not None:
             self._change_mode(event.mode, f"{event.source}_FAILSAFE", ignore_checks=True)
 
@@ -802,11 +810,12 @@ class Firmware:
         self.touched_down = False
         self.nav.enter(self.modes.mode, self.nav_state())
         if self.logger is not None:
-            self.logger.armed()
+            self.logger.armed(force)
         self._text(MAV_SEVERITY_INFO, "Arming motors")
         return ACCEPTED
 
-    def _disarm(self, text: str, force: bool = False) -> CommandOutcome:
+    def _disarm(self, text: str, force: bool = False,
+                method: int = ARM_METHOD_MAVLINK) -> CommandOutcome:
         ok, reason = self.arming.disarm(not self.landed, force)
         if not ok:
             self._text(MAV_SEVERITY_CRITICAL, reason)
@@ -815,7 +824,7 @@ class Firmware:
         self.landed = True
         self._text(MAV_SEVERITY_INFO, text)
         if self.logger is not None:
-            self.logger.disarmed()
+            self.logger.disarmed(force, method)
         return ACCEPTED
 
     def disarm(self, force: bool = False) -> CommandOutcome:

@@ -18,7 +18,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink import DFReader, mavutil  # noqa: E402
 
 from firmware_emul.logger import structure as ls  # noqa: E402
-from firmware_emul.logger.onboard import gps_time  # noqa: E402
+from firmware_emul.logger.onboard import TLOG_EPOCH_S, gps_time  # noqa: E402
 from firmware_emul.logger.storage import LogStorage  # noqa: E402
 from firmware_emul.mavlink.links import TcpServerLink  # noqa: E402
 from firmware_emul.mavlink.tlog import TLOG_EPOCH_US  # noqa: E402
@@ -144,6 +144,51 @@ def test_log_bitmask_selects_the_groups(tmp_path):
     assert "IMU" not in c and "GPS" not in c
 
 
+def test_position_origins_vibration_motors_and_performance(tmp_path):
+    sim = ground_sim(tmp_path, LOG_DISARMED=1)
+    fw = sim.firmware
+    sim.run_for(10.5)
+    tel = fw.telemetry()
+    sim.close()
+    messages = read_log(tmp_path / "logs" / "00000001.BIN")
+    c = Counter(m.get_type() for m in messages)
+    assert c["VIBE"] == c["MOTB"] == c["XKF1"] == 105  # 10 Hz, no bitmask bit for XKF1
+    assert c["POS"] == c["AHR2"] == 105  # a position from the first fix (0.1 s)
+    by_type: dict[str, list] = {}
+    for m in messages:
+        by_type.setdefault(m.get_type(), []).append(m)
+    pos, ahr2, att = by_type["POS"][-1], by_type["AHR2"][-1], by_type["ATT"][-1]
+    assert pos.TimeUS == ahr2.TimeUS == att.TimeUS == 10_500_000 == tel.t_us
+    assert (pos.Lat, pos.Lng) == pytest.approx((tel.lat_deg, tel.lon_deg), abs=1.5e-7)
+    assert pos.Alt == pytest.approx(tel.alt_msl_m, abs=1e-4)  # GLOBAL_POSITION_INT's
+    assert pos.RelHomeAlt == pytest.approx(tel.relative_alt_m, abs=1e-4)
+    assert pos.RelOriginAlt == pytest.approx(tel.alt_msl_m - tel.origin[2], abs=1e-4)
+    assert (ahr2.Roll, ahr2.Pitch, ahr2.Yaw) == pytest.approx((att.Roll, att.Pitch, att.Yaw),
+                                                              abs=0.01)
+    assert (ahr2.Lat, ahr2.Lng, ahr2.Alt) == (pos.Lat, pos.Lng, pos.Alt)
+    assert (ahr2.Q1, ahr2.Q2, ahr2.Q3, ahr2.Q4) == pytest.approx(tel.quaternion, abs=1e-6)
+    origins = {m.Type: (m.Lat, m.Lng, m.Alt) for m in by_type["ORGN"]}
+    assert c["ORGN"] == 2  # Type 0 the EKF origin, 1 home [deg, deg, m]
+    assert origins[0] == pytest.approx(fw.origin, abs=1e-2)  # Alt in cm
+    assert origins[1] == pytest.approx(fw.home, abs=1e-2)
+    vibe = by_type["VIBE"][-1]
+    assert (vibe.VibeX, vibe.VibeY, vibe.VibeZ) == pytest.approx(
+        fw.sensors.imu.vibration.levels(), rel=1e-6)
+    assert {(m.LiftMax, m.BatVolt, m.FailFlags) for m in by_type["MOTB"]} == {(1.0, 1.0, 2)}
+    (pm,) = by_type["PM"]  # every 10 s: the fast loop's 5000 loops of 2 ms, none late
+    assert (pm.TimeUS, pm.NLoop, pm.NLon, pm.MaxT) == (10_000_000, 5000, 0, 2000)
+
+
+def test_a_log_before_any_gps_time_is_stamped_zero(tmp_path):
+    sim = ground_sim(tmp_path, LOG_DISARMED=1, SIM_GPS_DISABLE=1)
+    sim.run_for(3.0)
+    sim.close()
+    c = counts(tmp_path / "logs" / "00000001.BIN")
+    assert c["XKF1"] == 30 and "POS" not in c and "AHR2" not in c and "ORGN" not in c
+    (entry,) = LogStorage(tmp_path / "logs").entries()
+    assert entry.time_utc == 0
+
+
 def arm_disarm_twice(sim: InProcessSim) -> None:
     fw = sim.firmware
     sim.run_for(5.0)
@@ -166,6 +211,9 @@ def test_a_log_starts_at_arming_and_dsrmrot_starts_one_per_arming(tmp_path, rota
     events = [m.Id for p in files for m in read_log(tmp_path / "logs" / p)
               if m.get_type() == "EV"]
     assert events == [10, 11, 10, 11]  # ARMED, DISARMED, twice
+    arms = [(m.ArmState, m.ArmChecks, m.Forced, m.Method)
+            for p in files for m in read_log(tmp_path / "logs" / p) if m.get_type() == "ARM"]
+    assert arms == [(1, 1, 0, 1), (0, 1, 0, 1)] * 2  # ARMING_CHECK 1, by MAVLink
     first = read_log(tmp_path / "logs" / files[0])
     att = [m.TimeUS for m in first if m.get_type() == "ATT"]
     # periodic messages only while armed: 10 per armed second, none in the disarmed second
@@ -232,6 +280,9 @@ def test_pymavlink_lists_and_downloads_the_log_byte_for_byte(tmp_path):
         path = tmp_path / "logs" / "00000001.BIN"
         assert [(e.id, e.num_logs, e.last_log_num, e.size) for e in entries] == [
             (1, 1, 1, path.stat().st_size)]
+        # stamped with the GPS time of its last write (3 s after the log epoch), as a board
+        # whose clock the GPS set
+        assert TLOG_EPOCH_S + 2 <= entries[0].time_utc <= TLOG_EPOCH_S + 4
         data = download(gcs, 1)
         print(f"downloaded {len(data)} bytes in {len(data) // 90 + 1} LOG_DATA")
         assert len(data) > 20_000
@@ -292,7 +343,7 @@ def test_flight_log_agrees_with_truth_and_telemetry(tmp_path):
     worst: dict[str, float] = Counter()
     for m in messages:
         kind = m.get_type()
-        if kind not in ("ATT", "CTUN", "GPS", "XKF1"):
+        if kind not in ("ATT", "CTUN", "GPS", "XKF1", "POS", "AHR2"):
             continue
         truth = nearest(rows, m.TimeUS * 1e-6)
         roll, pitch, yaw = (math.degrees(a) for a in euler_paper_to_ned(
@@ -305,15 +356,22 @@ def test_flight_log_agrees_with_truth_and_telemetry(tmp_path):
             worst["alt"] = max(worst["alt"], abs(m.Alt - (truth[col["z"]] - z0)))
         elif kind == "XKF1":
             worst["xkf_pd"] = max(worst["xkf_pd"], abs(-m.PD - (truth[col["z"]] - z0)))
+        elif kind == "POS":
+            worst["pos_alt"] = max(worst["pos_alt"], abs(m.RelHomeAlt - (truth[col["z"]] - z0)))
+        elif kind == "AHR2":
+            worst["ahr2_roll"] = max(worst["ahr2_roll"], abs(m.Roll - roll))
     print({k: round(v, 3) for k, v in worst.items()})
     assert worst["roll"] < 1.5 and worst["pitch"] < 1.5 and worst["yaw"] < 3.0
     assert worst["alt"] < 0.5 and worst["xkf_pd"] < 0.5
+    assert worst["pos_alt"] < 0.5 and worst["ahr2_roll"] < 1.5
     c = Counter(m.get_type() for m in messages)
     assert c["PSCN"] > 50 and c["CTUN"] > 150  # GUIDED and LAND hold a position
     modes = [m.ModeNum for m in messages if m.get_type() == "MODE"]
     assert modes == [int(Mode.GUIDED), int(Mode.LAND)]
     events = [m.Id for m in messages if m.get_type() == "EV"]
     assert events[0] == 10 and 28 in events and 18 in events and events[-1] == 11
+    arms = [(m.ArmState, m.Method) for m in messages if m.get_type() == "ARM"]
+    assert arms == [(1, 1), (0, 13)]  # armed by MAVLink, disarmed by the land detector
 
     # the telemetry of the same flight (flight.tlog, stamped with simulated time)
     tlog = mavutil.mavlink_connection(str(tmp_path / "flight.tlog"))

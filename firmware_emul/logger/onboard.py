@@ -15,6 +15,12 @@ Rates, as ArduCopter's scheduler writes them (simulated time; TimeUS is the firm
 | ATT, RATE | every fast loop (500 Hz) with ATTITUDE_FAST, else 10 Hz with ATTITUDE_MED | 0 / 1 |
 | PIDR, PIDP, PIDY, PIDA | with ATT and RATE (loop rate with ATTITUDE_FAST, else 10 Hz) | PID (12) |
 | XKF1 (the estimator's state) | 25 Hz with ATTITUDE_FAST, else 10 Hz | always |
+| POS, AHR2 (the position GLOBAL_POSITION_INT reports) | with XKF1, with a position | always |
+| ORGN (EKF origin, home) | at a log's start and when either is set (checked at 10 Hz) | always |
+| ARM | each arming and disarming | always |
+| VIBE | 10 Hz | IMU (7) |
+| PM | every 10 s | PM (3) |
+| MOTB | 10 Hz | MOTBATT (17) |
 | GPS | every fix (5 Hz) | GPS (2) |
 | IMU | 25 Hz | IMU (7) |
 | BARO | 10 Hz | IMU (7) |
@@ -30,6 +36,9 @@ Periodic messages are written while armed (or with LOG_DISARMED); the event mess
 whenever a log is open. Every file starts with the FMT, UNIT, MULT and FMTU headers, the
 firmware's name, every parameter (PARM) and the current mode. While a GCS lists or downloads
 logs nothing is written, so the bytes it gets are the file's.
+
+LOG_ENTRY.time_utc: every write stamps the log file with the vehicle's UTC clock (the log's
+epoch, ``TLOG_EPOCH_S``, once the GPS has had a 3D fix), else 0 (``storage``).
 
 Units as ArduPilot logs them: angles in degrees (XKF1: centidegrees), rates in deg/s,
 positions in m, velocities in m/s (NED), RC in PWM us (a motor command m in [0, 1] is
@@ -69,6 +78,7 @@ MASK_LOG_CURRENT = 1 << 9
 MASK_LOG_RCOUT = 1 << 10
 MASK_LOG_PID = 1 << 12
 MASK_LOG_COMPASS = 1 << 13
+MASK_LOG_MOTBATT = 1 << 17
 DEFAULT_LOG_BITMASK = 176126
 """ArduCopter's default LOG_BITMASK."""
 
@@ -77,6 +87,41 @@ EV_ARMED = 10
 EV_DISARMED = 11
 EV_LAND_COMPLETE = 18
 EV_NOT_LANDED = 28
+
+# AP_Arming::Method (AP_Arming.h): how the vehicle was armed or disarmed (ARM.Method)
+ARM_METHOD_MAVLINK = 1
+ARM_METHOD_BATTERYFAILSAFE = 7
+ARM_METHOD_CRASH = 12
+ARM_METHOD_LANDED = 13
+ARM_METHOD_FENCEBREACH = 15
+ARM_METHOD_RADIOFAILSAFE = 16
+ARM_METHOD_DISARMDELAY = 17
+ARM_METHOD_GCSFAILSAFE = 18
+ARM_METHOD_EKFFAILSAFE = 24
+ARM_METHOD_UNKNOWN = 100
+FAILSAFE_DISARM_METHODS: dict[str, int] = {
+    "GCS": ARM_METHOD_GCSFAILSAFE, "BATTERY": ARM_METHOD_BATTERYFAILSAFE,
+    "FENCE": ARM_METHOD_FENCEBREACH, "EKF": ARM_METHOD_EKFFAILSAFE,
+    "PILOT": ARM_METHOD_RADIOFAILSAFE,
+}
+"""The firmware's failsafe sources -> ARM.Method of the disarm they make (a source without
+one of ArduPilot's methods, the sensor link, is UNKNOWN)."""
+
+# AP_AHRS::LogOriginType (ORGN.Type)
+ORIGIN_TYPE_EKF = 0
+ORIGIN_TYPE_HOME = 1
+
+PM_PERIOD_US = 10_000_000
+"""PM every 10 s: ArduCopter runs AP_Scheduler::update_logging at 0.1 Hz."""
+MOTB_FAIL_FLAGS = 2
+"""MOTB.FailFlags of a quadrotor: bit 1 "motors balanced" set, bit 0 "motor failed" clear
+(AP_MotorsMatrix::check_for_failed_motor only clears the balance with six or more motors)."""
+
+
+def failsafe_disarm_method(source: str) -> int:
+    """ARM.Method of a disarm by the failsafe of ``source``."""
+    return FAILSAFE_DISARM_METHODS.get(source, ARM_METHOD_UNKNOWN)
+
 
 # LogErrorSubsystem (AP_Logger.h); codes: 1 failsafe occurred, 0 resolved
 ERR_FAILSAFE_RADIO = 5
@@ -167,6 +212,15 @@ class OnboardLogger:
         self._fast_task = False
         self._energy_wh = 0.0
         self._energy_t_us = -1
+        # the origin and home ORGN last wrote to the open log (None: not yet written)
+        self._logged_origin: tuple[float, float, float] | None = None
+        self._logged_home: tuple[float, float, float] | None = None
+        # the fast loop's scheduler counters at the last PM (runs, skipped slots)
+        self._pm_runs = 0
+        self._pm_overruns = 0
+        #: UTC [s] of simulated time 0 once a 3D fix has set the clock (as GPS sets a board's
+        #: RTC); None before: the log files are then stamped 0
+        self.rtc_epoch_s: int | None = None
         self._read_params()
         params.on_change("", self._param_changed)
 
@@ -198,18 +252,24 @@ class OnboardLogger:
         scheduler = firmware.board.scheduler
         scheduler.add_task("log_10hz", 100_000, self._ten_hz)
         scheduler.add_task("log_25hz", 40_000, self._twentyfive_hz)
+        scheduler.add_task("log_pm", PM_PERIOD_US, self._performance)
+        self._pm_runs = self._pm_overruns = 0
         self._ensure_fast_task()
         if self.log_disarmed:
             self._start()
 
-    def armed(self) -> None:
-        """The motors armed: a new log unless one is open, then EV ARMED."""
+    def armed(self, forced: bool) -> None:
+        """The motors armed (``forced``: the pre-arm checks skipped): a new log unless one is
+        open, then ARM and EV ARMED. The firmware arms only on MAVLink commands."""
         if self.storage.current is None:
             self._start()
+        self._arm_record(True, forced, ARM_METHOD_MAVLINK)
         self.event(EV_ARMED)
 
-    def disarmed(self) -> None:
-        """EV DISARMED; the log reaches the file; LOG_FILE_DSRMROT closes it."""
+    def disarmed(self, forced: bool, method: int) -> None:
+        """ARM and EV DISARMED (``method``: ARM_METHOD_*); the log reaches the file;
+        LOG_FILE_DSRMROT closes it."""
+        self._arm_record(False, forced, method)
         self.event(EV_DISARMED)
         self.storage.flush()
         if self.rotate_at_disarm:
@@ -221,6 +281,12 @@ class OnboardLogger:
         error = self.storage.take_error()
         if error is not None and self.report is not None:
             self.report(f"Logging failed: {error}")
+
+    def _arm_record(self, armed: bool, forced: bool, method: int) -> None:
+        """ARM: the new state, ARMING_CHECK (the checks enabled), forced, the method."""
+        checks = int(self.params.get("ARMING_CHECK")) & 0xFFFFFFFF
+        self._write_event(ls.ARM.encode(self._now(), 1 if armed else 0, checks,
+                                        1 if forced else 0, method & 0xFF))
 
     def event(self, event_id: int) -> None:
         self._write_event(ls.EV.encode(self._now(), event_id))
@@ -249,7 +315,9 @@ class OnboardLogger:
                 item.frame & 0xFF))
 
     def gps_fix(self, fix: GpsSample) -> None:
-        """GPS for every fix the driver delivers."""
+        """GPS for every fix the driver delivers. The first 3D fix sets the log's clock."""
+        if self.rtc_epoch_s is None and fix.fix_type >= 3:
+            self.rtc_epoch_s = TLOG_EPOCH_S
         if not self._should_log(MASK_LOG_GPS):
             return
         week, week_ms = gps_time(fix.t_us)
@@ -320,9 +388,11 @@ class OnboardLogger:
             name = p.name_at(index)
             log.write(ls.PARM.encode(t, ls.text_field(name), p.as_float(name),
                                      float(p.definition(name).default)))
+        self._logged_origin = self._logged_home = None
         if self.firmware is not None:
             mode = int(self.firmware.modes.mode)
             log.write(ls.MODE.encode(t, mode, mode, MODE_REASONS["STARTUP"]))
+            self._origins(self.firmware)
 
     def _ensure_fast_task(self) -> None:
         """The loop-rate task is registered the first time ATTITUDE_FAST is asked for (so a
@@ -343,7 +413,12 @@ class OnboardLogger:
     def _ten_hz(self) -> None:
         self._check_storage()
         fw = self.firmware
-        if fw is None or not self._logging():
+        if fw is None:
+            return
+        self._stamp_file()
+        if self.storage.current is not None and not self.transfer_active:
+            self._origins(fw)
+        if not self._logging():
             return
         mask = self.bitmask
         fast = bool(mask & MASK_LOG_ATTITUDE_FAST)
@@ -351,6 +426,11 @@ class OnboardLogger:
             self._attitude(fw)
         if not fast:
             self._ekf(fw)
+            self._ahrs_position(fw)
+        if mask & MASK_LOG_IMU:
+            self._vibration(fw)
+        if mask & MASK_LOG_MOTBATT:
+            self._motors_battery(fw)
         if mask & MASK_LOG_RCIN:
             self._rcin(fw)
         if mask & MASK_LOG_RCOUT:
@@ -372,8 +452,23 @@ class OnboardLogger:
             return
         if self.bitmask & MASK_LOG_ATTITUDE_FAST:
             self._ekf(fw)
+            self._ahrs_position(fw)
         if self.bitmask & MASK_LOG_IMU:
             self._imu(fw)
+
+    def _performance(self) -> None:
+        """PM (LOG_BITMASK bit PM): the fast loop's counters over the last 10 s."""
+        fw = self.firmware
+        if fw is None:
+            return
+        stats = next(s for s in fw.board.scheduler.stats() if s.name == "fast_loop")
+        loops, self._pm_runs = stats.runs - self._pm_runs, stats.runs
+        long_running, self._pm_overruns = stats.overruns - self._pm_overruns, stats.overruns
+        if not self._should_log(MASK_LOG_PM):
+            return
+        max_time_us = fw.fast_period_us + stats.max_late_us
+        self._write(ls.PM.encode(fw.now_us, _u16(long_running), _u16(loops),
+                                 max_time_us & 0xFFFFFFFF, 0, 0, 0, 0, 0, 0, 0, 0, 0))
 
     # -- the messages ----------------------------------------------------------------------
 
@@ -436,6 +531,55 @@ class OnboardLogger:
             -alt.climb_rate, pos.north, pos.east, -alt.altitude, _i16(_deg(bias[0]) * 100.0),
             _i16(_deg(bias[1]) * 100.0), _i16(_deg(bias[2]) * 100.0),
             _i32(origin_alt * 100.0)))
+
+    def _ahrs_position(self, fw: Firmware) -> None:
+        """POS and AHR2: the position the vehicle reports (GLOBAL_POSITION_INT's) and, in
+        AHR2, the attitude with it; written only with a position, as ArduPilot."""
+        tel = fw.telemetry()
+        if not tel.position_valid:
+            return
+        t = fw.now_us
+        lat, lon = _i32(tel.lat_deg * 1e7), _i32(tel.lon_deg * 1e7)
+        origin_alt = tel.origin[2] if tel.origin is not None else tel.alt_msl_m
+        self._write(ls.POS.encode(t, lat, lon, tel.alt_msl_m, tel.relative_alt_m,
+                                  tel.alt_msl_m - origin_alt))
+        w, x, y, z = tel.quaternion
+        self._write(ls.AHR2.encode(
+            t, _i16(_deg(tel.roll) * 100.0), _i16(_deg(tel.pitch) * 100.0),
+            _u16(_heading(tel.yaw) * 100.0) % 36000, tel.alt_msl_m, lat, lon, w, x, y, z))
+
+    def _origins(self, fw: Firmware) -> None:
+        """ORGN for the EKF origin (Type 0) and home (Type 1) when either is new to the log."""
+        t = fw.now_us
+        for kind, point, logged in ((ORIGIN_TYPE_EKF, fw.origin, self._logged_origin),
+                                    (ORIGIN_TYPE_HOME, fw.home, self._logged_home)):
+            if point is None or point == logged:
+                continue
+            self._write(ls.ORGN.encode(t, kind, _i32(point[0] * 1e7), _i32(point[1] * 1e7),
+                                       _i32(point[2] * 100.0)))
+            if kind == ORIGIN_TYPE_EKF:
+                self._logged_origin = point
+            else:
+                self._logged_home = point
+
+    def _vibration(self, fw: Firmware) -> None:
+        """VIBE: the accel vibration levels [m/s/s, FRD] and clipping count (VIBRATION's)."""
+        monitor = fw.sensors.imu.vibration
+        vx, vy, vz = monitor.levels()
+        self._write(ls.VIBE.encode(fw.now_us, 0, vx, vy, vz, monitor.clipping & 0xFFFFFFFF))
+
+    def _motors_battery(self, fw: Firmware) -> None:
+        """MOTB: this mixer has no battery-voltage compensation, current limit or
+        throttle-mix limit, so LiftMax, BatVolt, ThLimit and ThrAvMx are 1, as ArduCopter's
+        with MOT_BAT_VOLT_MAX and MOT_BAT_CURR_MAX 0; FailFlags MOTB_FAIL_FLAGS."""
+        self._write(ls.MOTB.encode(fw.now_us, 1.0, 1.0, 1.0, 1.0, MOTB_FAIL_FLAGS))
+
+    def _stamp_file(self) -> None:
+        """The open log's time stamp: UTC now once the GPS has set the clock, else 0."""
+        current = self.storage.current
+        if current is not None and self.firmware is not None:
+            epoch = self.rtc_epoch_s
+            current.time_utc_s = 0 if epoch is None else epoch + self.firmware.now_us // 1_000_000
 
     def _imu(self, fw: Firmware) -> None:
         sample = fw.sensors.imu.latest()

@@ -7,6 +7,11 @@ first (LOG_ENTRY.id), as ArduPilot numbers them for MAVLink.
 Writes are buffered in memory and reach the file when the buffer passes ``FLUSH_BYTES``, and
 at every ``flush()`` (disarming, a GCS listing the logs, closing).
 
+Each write to a file also stamps its modification time with ``LogFile.time_utc_s``, the
+vehicle's UTC clock as the logger sets it: as on a board whose clock the GPS sets (its file
+system stamps files from that clock), a log written before any GPS time is stamped 0. A
+GCS's list gives that stamp (LOG_ENTRY.time_utc).
+
 A file that cannot be created or written (a directory that is a file, no space left) never
 raises into the firmware: the log is closed, and ``take_error()`` gives the reason once.
 """
@@ -34,12 +39,13 @@ def log_file_name(number: int) -> str:
 @dataclass(frozen=True, slots=True)
 class LogEntry:
     """One log as a GCS sees it: list entry ``id`` (1..N, oldest first), the file's log
-    number and path, and its size [bytes]."""
+    number and path, its size [bytes] and its time stamp [UTC s since 1970, 0 = unknown]."""
 
     id: int
     number: int
     path: Path
     size: int
+    time_utc: int
 
 
 class LogFile:
@@ -53,6 +59,8 @@ class LogFile:
         self._buffer = bytearray()
         self.bytes_written = 0
         self.error: str | None = None  # why the file could not be written (it is closed)
+        #: the UTC time [s since 1970] the file is stamped with at each write (0: unknown)
+        self.time_utc_s = 0
 
     def write(self, data: bytes) -> None:
         if self.error is not None:
@@ -68,6 +76,7 @@ class LogFile:
         try:
             self._file.write(self._buffer)
             self._file.flush()
+            os.utime(self._file.fileno(), (self.time_utc_s, self.time_utc_s))
         except OSError as exc:
             self.error = f"{self.path}: {exc.strerror or exc}"
             self._file.close()
@@ -152,10 +161,11 @@ class LogStorage:
         for number in numbers:
             path = self.directory / log_file_name(number)
             try:
-                size = path.stat().st_size
+                stat = path.stat()
             except OSError:
                 continue
-            out.append(LogEntry(len(out) + 1, number, path, size))
+            out.append(LogEntry(len(out) + 1, number, path, stat.st_size,
+                                max(0, int(stat.st_mtime))))
         return out
 
     def read(self, entry: LogEntry, offset: int, count: int) -> bytes:

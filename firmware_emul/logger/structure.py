@@ -142,9 +142,25 @@ XKF1 = LogStructure(90, "XKF1", "QBccCfffffffccce",
                     "TimeUS,C,Roll,Pitch,Yaw,VN,VE,VD,dPD,PN,PE,PD,GX,GY,GZ,OH",
                     "s#ddhnnnnmmmkkkm", "F-BBB0000000BBBB")
 
+AHR2 = LogStructure(46, "AHR2", "QccCfLLffff", "TimeUS,Roll,Pitch,Yaw,Alt,Lat,Lng,Q1,Q2,Q3,Q4",
+                    "sddhmDU----", "FBBB0GG----")
+ORGN = LogStructure(47, "ORGN", "QBLLe", "TimeUS,Type,Lat,Lng,Alt", "s#DUm", "F-GGB")
+POS = LogStructure(48, "POS", "QLLfff", "TimeUS,Lat,Lng,Alt,RelHomeAlt,RelOriginAlt",
+                   "sDUmmm", "FGG000")
+ARM = LogStructure(49, "ARM", "QBIBB", "TimeUS,ArmState,ArmChecks,Forced,Method", "s----",
+                   "F----")
+VIBE = LogStructure(50, "VIBE", "QBfffI", "TimeUS,IMU,VibeX,VibeY,VibeZ,Clip", "s#ooo-",
+                    "F-000-")
+PM = LogStructure(51, "PM", "QHHIIHHIIIIII",
+                  "TimeUS,NLon,NLoop,MaxT,Mem,Load,ErrL,IntE,ErrC,SPIC,I2CC,I2CI,Ex",
+                  "s---b%------s", "F---0A------F")
+MOTB = LogStructure(52, "MOTB", "QffffB", "TimeUS,LiftMax,BatVolt,ThLimit,ThrAvMx,FailFlags",
+                    "s-----", "F-----")
+
 STRUCTURES: tuple[LogStructure, ...] = (
     FMT, UNIT, FMTU, MULT, PARM, MSG, MODE, EV, ERR, ATT, RATE, IMU, BARO, GPS, MAG, BAT,
-    POWR, CTUN, PSCN, PSCE, PSCD, PIDR, PIDP, PIDY, PIDA, RCIN, RCOU, CMD, XKF1,
+    POWR, CTUN, PSCN, PSCE, PSCD, PIDR, PIDP, PIDY, PIDA, RCIN, RCOU, CMD, XKF1, AHR2, ORGN,
+    POS, ARM, VIBE, PM, MOTB,
 )
 """Every message type of the log, FMT first (the order of the FMT records in a file)."""
 

@@ -2,8 +2,9 @@
 LOG_REQUEST_END and LOG_ERASE, as ArduPilot answers them (AP_Logger_MAVLinkLogTransfer).
 
 - LOG_REQUEST_LIST (start, end; 0xFFFF = the last): one LOG_ENTRY per log from start to
-  end, id 1..N oldest first, num_logs N, last_log_num the last id sent, time_utc 0 (no UTC
-  on this board), size in bytes. With no logs, one LOG_ENTRY with every field 0.
+  end, id 1..N oldest first, num_logs N, last_log_num the last id sent, time_utc the
+  file's UTC stamp (the GPS time of its last write; 0 when written before any GPS time),
+  size in bytes. With no logs, one LOG_ENTRY with every field 0.
 - LOG_REQUEST_DATA (id, ofs, count): LOG_DATA of 90 bytes each from ofs, up to count bytes
   or the end of the log; the last one is shorter (count < 90, the rest zero), and a request
   from the end offset gets one LOG_DATA with count 0. A new request replaces the one being
@@ -136,7 +137,8 @@ class LogTransferService:
             if entry is None:
                 msg = self._server.mav.log_entry_encode(0, 0, 0, 0, 0)
             else:
-                msg = self._server.mav.log_entry_encode(entry.id, num_logs, last, 0, entry.size)
+                msg = self._server.mav.log_entry_encode(entry.id, num_logs, last, entry.time_utc,
+                                                        entry.size)
             self._server.send(msg, source)
         download = self._download
         if download is None or self._logger is None:

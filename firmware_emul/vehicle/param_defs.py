@@ -234,8 +234,9 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _f("COMPASS_OFS_Z", -20.0, -400, 400, "mGauss", "Compass offset Z, added to the reading"),
     # --- onboard log -----------------------------------------------------------------
     _i("LOG_BITMASK", 176126, 0, 16777215, "",
-       "Onboard log groups (ArduCopter bits: 0 ATTITUDE_FAST, 1 ATTITUDE_MED, 2 GPS, 4 CTUN, "
-       "5 NTUN, 6 RCIN, 7 IMU, 8 CMD, 9 CURRENT, 10 RCOUT, 12 PID, 13 COMPASS)"),
+       "Onboard log groups (ArduCopter bits: 0 ATTITUDE_FAST, 1 ATTITUDE_MED, 2 GPS, 3 PM, "
+       "4 CTUN, 5 NTUN, 6 RCIN, 7 IMU, 8 CMD, 9 CURRENT, 10 RCOUT, 12 PID, 13 COMPASS, "
+       "17 MOTBATT)"),
     _i("LOG_DISARMED", 0, 0, 1, "", "Log while disarmed (a log starts at boot), 0 = only armed"),
     _i("LOG_FILE_DSRMROT", 0, 0, 1, "", "Close the log at disarming (a new file each arming)"),
 
