@@ -533,20 +533,30 @@ class OnboardLogger:
             _i32(origin_alt * 100.0)))
 
     def _ahrs_position(self, fw: Firmware) -> None:
-        """POS and AHR2: the position the vehicle reports (GLOBAL_POSITION_INT's) and, in
-        AHR2, the attitude with it; written only with a position, as ArduPilot."""
-        tel = fw.telemetry()
-        if not tel.position_valid:
+        """POS and AHR2: the position the vehicle reports (GLOBAL_POSITION_INT's, formed as
+        ``Firmware.telemetry`` forms it) and, in AHR2, the attitude with it; written only
+        with a position, as ArduPilot."""
+        origin = fw.origin
+        if origin is None or not fw.position_valid:
             return
+        # imported here: firmware_emul.firmware imports this module
+        from firmware_emul.firmware import _offset_latlon
+
+        pos = fw.position.estimate()
+        alt_msl = fw.zero_msl + fw.altitude.estimate().altitude
+        home = fw.home
+        lat_deg, lon_deg = _offset_latlon(origin[0], origin[1], pos.north, pos.east)
+        lat, lon = _i32(lat_deg * 1e7), _i32(lon_deg * 1e7)
         t = fw.now_us
-        lat, lon = _i32(tel.lat_deg * 1e7), _i32(tel.lon_deg * 1e7)
-        origin_alt = tel.origin[2] if tel.origin is not None else tel.alt_msl_m
-        self._write(ls.POS.encode(t, lat, lon, tel.alt_msl_m, tel.relative_alt_m,
-                                  tel.alt_msl_m - origin_alt))
-        w, x, y, z = tel.quaternion
+        self._write(ls.POS.encode(t, lat, lon, alt_msl,
+                                  alt_msl - home[2] if home is not None
+                                  else fw.altitude.estimate().altitude,
+                                  alt_msl - origin[2]))
+        att = fw.ahrs.estimate()
+        w, x, y, z = att.q
         self._write(ls.AHR2.encode(
-            t, _i16(_deg(tel.roll) * 100.0), _i16(_deg(tel.pitch) * 100.0),
-            _u16(_heading(tel.yaw) * 100.0) % 36000, tel.alt_msl_m, lat, lon, w, x, y, z))
+            t, _i16(_deg(att.roll) * 100.0), _i16(_deg(att.pitch) * 100.0),
+            _u16(_heading(att.yaw) * 100.0) % 36000, alt_msl, lat, lon, w, x, y, z))
 
     def _origins(self, fw: Firmware) -> None:
         """ORGN for the EKF origin (Type 0) and home (Type 1) when either is new to the log."""

@@ -126,5 +126,5 @@ class UbloxGps:
         ``rng`` per byte): a frame that lost a byte fails its checksum in the driver."""
         self.uart.device_read()
         frame = ubx_frame(CLASS_NAV, ID_NAV_PVT, encode_nav_pvt(sample, self.params))
-        self.uart.device_write(bytes(b for b in frame if rng.random() >= loss))
+        self.uart.device_write(bytes([b for b in frame if rng.random() >= loss]))
         self.frames_sent += 1
