@@ -179,12 +179,29 @@ def test_position_origins_vibration_motors_and_performance(tmp_path):
     assert (pm.TimeUS, pm.NLoop, pm.NLon, pm.MaxT) == (10_000_000, 5000, 0, 2000)
 
 
+def test_xkf3_holds_the_gps_innovations_a_glitch_shows_in(tmp_path):
+    sim = ground_sim(tmp_path, LOG_DISARMED=1)
+    sim.run_for(5.0)
+    sim.firmware.params.set("SIM_GPS1_GLTCH_X", 0.0001)  # 11.1 m north
+    sim.run_for(0.5)
+    sim.close()
+    messages = read_log(tmp_path / "logs" / "00000001.BIN")
+    xkf3 = [m for m in messages if m.get_type() == "XKF3"]
+    assert len(xkf3) >= 50 and xkf3[-1].TimeUS == 5_500_000
+    before = [m for m in xkf3 if m.TimeUS <= 5_000_000]
+    assert max(abs(m.IPN) for m in before) < 1.0 and max(abs(m.IVN) for m in before) < 0.5
+    # the first glitched fix: predicted minus measured (EKF3's sign), 11.1 m south of it
+    first = next(m for m in xkf3 if m.TimeUS > 5_000_000 and abs(m.IPN) > 5.0)
+    assert first.IPN == pytest.approx(-11.1, abs=0.6) and abs(first.IPE) < 0.6
+    assert {(m.IVD, m.IPD, m.IMX, m.IYAW) for m in xkf3} == {(0.0, 0.0, 0, 0.0)}
+
+
 def test_a_log_before_any_gps_time_is_stamped_zero(tmp_path):
     sim = ground_sim(tmp_path, LOG_DISARMED=1, SIM_GPS_DISABLE=1)
     sim.run_for(3.0)
     sim.close()
     c = counts(tmp_path / "logs" / "00000001.BIN")
-    assert c["XKF1"] == 30 and "POS" not in c and "AHR2" not in c and "ORGN" not in c
+    assert c["XKF1"] == 30 and not {"POS", "AHR2", "ORGN", "XKF3"} & set(c)
     (entry,) = LogStorage(tmp_path / "logs").entries()
     assert entry.time_utc == 0
 

@@ -15,6 +15,7 @@ Rates, as ArduCopter's scheduler writes them (simulated time; TimeUS is the firm
 | ATT, RATE | every fast loop (500 Hz) with ATTITUDE_FAST, else 10 Hz with ATTITUDE_MED | 0 / 1 |
 | PIDR, PIDP, PIDY, PIDA | with ATT and RATE (loop rate with ATTITUDE_FAST, else 10 Hz) | PID (12) |
 | XKF1 (the estimator's state) | 25 Hz with ATTITUDE_FAST, else 10 Hz | always |
+| XKF3 (the last GPS fix's innovations) | with XKF1, once a fix was fused | always |
 | POS, AHR2 (the position GLOBAL_POSITION_INT reports) | with XKF1, with a position | always |
 | ORGN (EKF origin, home) | at a log's start and when either is set (checked at 10 Hz) | always |
 | ARM | each arming and disarming | always |
@@ -55,6 +56,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from firmware_emul.control.pid import Pid
+from firmware_emul.estimation.position import local_tangent_plane
 from firmware_emul.logger import structure as ls
 from firmware_emul.logger.storage import LogEntry, LogStorage
 from firmware_emul.vehicle.modes import mode_info
@@ -221,6 +223,9 @@ class OnboardLogger:
         #: UTC [s] of simulated time 0 once a 3D fix has set the clock (as GPS sets a board's
         #: RTC); None before: the log files are then stamped 0
         self.rtc_epoch_s: int | None = None
+        #: the position filter's innovations of the last GPS fix it fused, predicted minus
+        #: measured (velocity north, east [m/s], position north, east [m]); None: none yet
+        self._gps_innovations: tuple[float, float, float, float] | None = None
         self._read_params()
         params.on_change("", self._param_changed)
 
@@ -254,6 +259,7 @@ class OnboardLogger:
         scheduler.add_task("log_25hz", 40_000, self._twentyfive_hz)
         scheduler.add_task("log_pm", PM_PERIOD_US, self._performance)
         self._pm_runs = self._pm_overruns = 0
+        self._gps_innovations = None
         self._ensure_fast_task()
         if self.log_disarmed:
             self._start()
@@ -318,6 +324,7 @@ class OnboardLogger:
         """GPS for every fix the driver delivers. The first 3D fix sets the log's clock."""
         if self.rtc_epoch_s is None and fix.fix_type >= 3:
             self.rtc_epoch_s = TLOG_EPOCH_S
+        self._innovations(fix)
         if not self._should_log(MASK_LOG_GPS):
             return
         week, week_ms = gps_time(fix.t_us)
@@ -327,6 +334,22 @@ class OnboardLogger:
             self._now(), 0, fix.fix_type, week_ms, week, fix.num_sats, 100,
             _i32(fix.lat_deg * 1e7), _i32(fix.lon_deg * 1e7), _i32(fix.alt_msl_m * 100.0),
             math.hypot(vn, ve), course, vd, 0.0, 1))
+
+    def _innovations(self, fix: GpsSample) -> None:
+        """The innovations of ``fix``, which the firmware fuses after this hook: the position
+        filter's prediction now minus the fix (EKF3's sign), when the filter will use it."""
+        fw = self.firmware
+        if fw is None:
+            return
+        position = fw.position
+        origin = position.origin
+        predicted = position.estimate()
+        if origin is None or not predicted.valid or not position.usable(fix):
+            return
+        north, east = local_tangent_plane(fix.lat_deg, fix.lon_deg, origin[0], origin[1])
+        self._gps_innovations = (predicted.v_north - fix.vel_ned[0],
+                                 predicted.v_east - fix.vel_ned[1],
+                                 predicted.north - north, predicted.east - east)
 
     def close(self) -> None:
         """The firmware stops: the open log reaches the file and is closed."""
@@ -531,6 +554,11 @@ class OnboardLogger:
             -alt.climb_rate, pos.north, pos.east, -alt.altitude, _i16(_deg(bias[0]) * 100.0),
             _i16(_deg(bias[1]) * 100.0), _i16(_deg(bias[2]) * 100.0),
             _i32(origin_alt * 100.0)))
+        innovations = self._gps_innovations
+        if innovations is not None:
+            ivn, ive, ipn, ipe = innovations
+            self._write(ls.XKF3.encode(fw.now_us, 0, _i16(ivn * 100.0), _i16(ive * 100.0), 0,
+                                       _i16(ipn * 100.0), _i16(ipe * 100.0), 0, 0, 0, 0, 0, 0))
 
     def _ahrs_position(self, fw: Firmware) -> None:
         """POS and AHR2: the position the vehicle reports (GLOBAL_POSITION_INT's, formed as

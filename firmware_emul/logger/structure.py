@@ -142,6 +142,9 @@ XKF1 = LogStructure(90, "XKF1", "QBccCfffffffccce",
                     "TimeUS,C,Roll,Pitch,Yaw,VN,VE,VD,dPD,PN,PE,PD,GX,GY,GZ,OH",
                     "s#ddhnnnnmmmkkkm", "F-BBB0000000BBBB")
 
+XKF3 = LogStructure(91, "XKF3", "QBcccccchhhcc",
+                    "TimeUS,C,IVN,IVE,IVD,IPN,IPE,IPD,IMX,IMY,IMZ,IYAW,IVT",
+                    "s#nnnmmmGGG??", "F-BBBBBBCCCBB")
 AHR2 = LogStructure(46, "AHR2", "QccCfLLffff", "TimeUS,Roll,Pitch,Yaw,Alt,Lat,Lng,Q1,Q2,Q3,Q4",
                     "sddhmDU----", "FBBB0GG----")
 ORGN = LogStructure(47, "ORGN", "QBLLe", "TimeUS,Type,Lat,Lng,Alt", "s#DUm", "F-GGB")
@@ -159,8 +162,8 @@ MOTB = LogStructure(52, "MOTB", "QffffB", "TimeUS,LiftMax,BatVolt,ThLimit,ThrAvM
 
 STRUCTURES: tuple[LogStructure, ...] = (
     FMT, UNIT, FMTU, MULT, PARM, MSG, MODE, EV, ERR, ATT, RATE, IMU, BARO, GPS, MAG, BAT,
-    POWR, CTUN, PSCN, PSCE, PSCD, PIDR, PIDP, PIDY, PIDA, RCIN, RCOU, CMD, XKF1, AHR2, ORGN,
-    POS, ARM, VIBE, PM, MOTB,
+    POWR, CTUN, PSCN, PSCE, PSCD, PIDR, PIDP, PIDY, PIDA, RCIN, RCOU, CMD, XKF1, XKF3, AHR2,
+    ORGN, POS, ARM, VIBE, PM, MOTB,
 )
 """Every message type of the log, FMT first (the order of the FMT records in a file)."""
 
