@@ -370,15 +370,15 @@ def test_refused_command_is_an_error_and_the_rest_is_skipped(tmp_path):
 def test_fail_steps_send_inject_failure_and_an_unsupported_one_is_an_error():
     s = parse_scenario(scenario("[[step]]\nwait = 1\n[[step]]\nfail = \"motor off 2\"\n"
                                 "[[step]]\nfail = \"GPS OK\"\n"
-                                "[[step]]\nfail = \"gps wrong\"\ntimeout = 1.5"))
+                                "[[step]]\nfail = \"gps garbage\"\ntimeout = 1.5"))
     assert isinstance(s.steps[1], FailStep)
     assert (s.steps[1].unit, s.steps[1].failure_type, s.steps[1].instance) == ("MOTOR", "OFF", 2)
     flight = fly(s)
-    _, motor, clear, wrong = flight.results
+    _, motor, clear, garbage = flight.results
     assert motor.outcome == PASS and "accepted" in motor.message
     assert clear.outcome == PASS
-    assert wrong.outcome == ERROR and "UNSUPPORTED after 1.5 s" in wrong.message
-    assert "GPS WRONG not supported" in wrong.message  # the vehicle's STATUSTEXT
+    assert garbage.outcome == ERROR and "UNSUPPORTED after 1.5 s" in garbage.message
+    assert "GPS GARBAGE not supported" in garbage.message  # the vehicle's STATUSTEXT
 
 
 # --- determinism ----------------------------------------------------------------------------

@@ -358,8 +358,8 @@ def test_fail_injects_and_clears_a_failure_through_the_sim_parameters(url):
         "MOTOR 3: failure OFF injected\n")
     assert ok("param", "get", "SIM_ENGINE_FAIL", url=url).split()[-1] == "4"
     assert ok("fail", "MOTOR", "OK", url=url) == "MOTOR: failure cleared\n"
-    refused = gcs("fail", "GPS", "WRONG", url=url)
+    refused = gcs("fail", "GPS", "GARBAGE", url=url)
     assert refused.returncode == 1
     said, reason = refused.stderr.splitlines()[:2]
     assert said == f"gcs: vehicle sysid {1 + int(INSTANCE)} on {url}"
-    assert reason.startswith("gcs: inject failure GPS WRONG refused: UNSUPPORTED")
+    assert reason.startswith("gcs: inject failure GPS GARBAGE refused: UNSUPPORTED")
