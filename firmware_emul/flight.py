@@ -1,10 +1,12 @@
-"""What each flight mode asks of the controllers: the setpoint of one control tick.
+"""The navigator: the targets every flight mode flies, and the pieces the modes build their
+setpoints from (as ArduCopter's modes share the position controller, WPNav and AutoYaw).
 
-The mode logic reads the estimates and the pilot's or the GCS's inputs and returns a
-``Setpoint``: an attitude target (roll, pitch, yaw in NED) and a vertical demand (a collective
-thrust, a climb rate, or an altitude). Horizontal position and velocity targets become lean
-angles through the position controller here, at the position-loop rate; the firmware's fast
-loop turns the setpoint into torques, thrust and motor commands.
+Each flight mode (``firmware_emul.modes``) reads the estimates and the pilot's or the GCS's
+inputs and returns a ``Setpoint``: an attitude target (roll, pitch, yaw in NED) and a vertical
+demand (a collective thrust, a climb rate, or an altitude). Horizontal position and velocity
+targets become lean angles through the position controller here, at the position-loop rate;
+the firmware's fast loop turns the setpoint into torques, thrust and motor commands. AUTO's
+item sequencing is ``firmware_emul.mission``.
 
 Positions are local NED relative to the EKF origin (the first GPS fix), altitudes are up,
 relative to home (the barometer is zeroed at arming), all in SI units.
@@ -13,47 +15,16 @@ relative to home (the barometer is zeroed at arming), all in SI units.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from enum import IntEnum
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from firmware_emul.control.position import LeanTarget, PositionController
-from firmware_emul.estimation.position import local_tangent_plane
-from firmware_emul.vehicle.modes import Mode
-from firmware_emul.vehicle_api import MissionItem
+from firmware_emul.nav_frame import NavFrame
 from sitl.frames import wrap_pi
 
-# MAV_CMD numbers the AUTO mode flies. NAV commands move the vehicle and end when their
-# condition is met; the DO and CONDITION commands after a NAV command run when it starts (as
-# ArduPilot's AP_Mission runs them); DO_JUMP is followed when the next NAV command is looked for.
-NAV_WAYPOINT = 16
-NAV_LOITER_UNLIM = 17
-NAV_LOITER_TURNS = 18
-NAV_LOITER_TIME = 19
-NAV_RETURN_TO_LAUNCH = 20
-NAV_LAND = 21
-NAV_TAKEOFF = 22
-NAV_SPLINE_WAYPOINT = 82
-NAV_DELAY = 93
-CONDITION_YAW = 115
-DO_JUMP = 177
-DO_CHANGE_SPEED = 178
-DO_LAND_START = 189
-DO_SET_ROI_LOCATION = 195
-DO_SET_ROI_NONE = 197
-DO_SET_ROI = 201
-NAV_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME,
-                          NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF, NAV_SPLINE_WAYPOINT,
-                          NAV_DELAY})
-#: NAV commands that fly to the item's location (x, y, z).
-LOCATION_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME,
-                               NAV_LAND, NAV_TAKEOFF, NAV_SPLINE_WAYPOINT})
-#: NAV commands that fly to their location like a waypoint and end there (after a hold time).
-WAYPOINT_COMMANDS = frozenset({NAV_WAYPOINT, NAV_SPLINE_WAYPOINT, NAV_LOITER_TIME})
-DO_COMMANDS = frozenset({CONDITION_YAW, DO_CHANGE_SPEED, DO_LAND_START, DO_SET_ROI_LOCATION,
-                         DO_SET_ROI_NONE, DO_SET_ROI})
-AUTO_COMMANDS = NAV_COMMANDS | DO_COMMANDS | {DO_JUMP}
+if TYPE_CHECKING:
+    from firmware_emul.modes.base import FlightMode
 
 #: WP_YAW_BEHAVIOR values (ArduCopter): where the nose points while flying to a waypoint.
 WP_YAW_NONE = 0  # never change the heading
@@ -78,8 +49,6 @@ MAX_HOLD_S = 65535.0
 #: 10 m for larger radii, and 255 turns).
 MAX_CIRCLE_RADIUS_M = 2550.0
 MAX_TURNS = 255.0
-#: A DO_JUMP repeat count of -1 repeats forever (ArduPilot AP_MISSION_JUMP_REPEAT_FOREVER).
-JUMP_REPEAT_FOREVER = -1
 
 
 class AutoYaw(IntEnum):
@@ -104,15 +73,6 @@ def auto_yaw_default(behavior: int, rtl: bool) -> AutoYaw:
         return AutoYaw.LOOK_AHEAD
     return AutoYaw.LOOK_AT_NEXT_WP
 
-
-# MAV_FRAME numbers of mission items, and how MISSION_ITEM_INT scales local x, y.
-MAV_FRAME_MISSION = 2
-MAV_FRAME_LOCAL_ENU = 4
-LOCAL_NED_FRAMES = frozenset({1, 7})  # LOCAL_NED, LOCAL_OFFSET_NED (from the origin here)
-GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
-MSL_FRAMES = frozenset({0, 5})  # altitude above mean sea level; the others: above home
-FLOWN_FRAMES = GLOBAL_FRAMES | LOCAL_NED_FRAMES | {MAV_FRAME_LOCAL_ENU, MAV_FRAME_MISSION}
-LOCAL_SCALE = 1e4  # MISSION_ITEM_INT: local x, y are metres * 1e4
 
 #: How long a SET_ATTITUDE_TARGET stays in force [us] (ArduPilot's GUID_TIMEOUT, 3 s).
 ATTITUDE_TARGET_TIMEOUT_US = 3_000_000
@@ -247,11 +207,14 @@ NO_LEAN = LeanTarget(0.0, 0.0, (0.0, 0.0), (0.0, 0.0), False)
 
 
 class Navigator:
-    """The flight-mode logic (see the module docstring). One per vehicle."""
+    """The targets and pieces of the flight modes (see the module docstring). One per
+    vehicle; ``frame`` is the vehicle's navigation frame (home, for RTL)."""
 
-    def __init__(self, position_controller: PositionController, limits: NavLimits) -> None:
+    def __init__(self, position_controller: PositionController, limits: NavLimits,
+                 frame: NavFrame) -> None:
         self.pos_ctl = position_controller
         self.limits = limits
+        self.frame = frame
         self.reset()
 
     def reset(self) -> None:
@@ -263,28 +226,18 @@ class Navigator:
         self.attitude_target_us = 0
         self.velocity_target: tuple[float, float, float] | None = None  # north, east, climb
         self.velocity_target_us = 0
-        self.home_ne = (0.0, 0.0)
         self.speed = self.limits.wpnav_speed
         self.lean = (0.0, 0.0)
         self.lean_target = NO_LEAN  # the position loop's last output (for the onboard log)
-        self.mission: list[MissionItem] = []
-        self.mission_index = 0
-        self.mission_done = False
-        self.home_msl: float | None = None
         self.warnings: list[str] = []
         self.rtl_stage = ""
         self.loiter_until_us: int | None = None
         self.landing = False
         self.taking_off = False
-        self.origin_latlon: tuple[float, float] | None = None
-        #: called with each mission item the vehicle starts (the onboard log's CMD)
-        self.item_started: Callable[[MissionItem], None] | None = None
         self.auto_yaw = AutoYaw.HOLD
         self.roi_ne: tuple[float, float] | None = None
         self.fixed_yaw_offset = 0.0  # what a CONDITION_YAW still has to turn [rad]
         self.fixed_yaw_rate = 0.0  # [rad/s]
-        self.jump_counts: dict[int, int] = {}  # DO_JUMP seq -> jumps made
-        self.do_end = 0  # the item after the DO commands of the current NAV command
         self.circle: Circle | None = None
         self.circle_angle = 0.0  # bearing of the circle's target point from the centre [rad]
         self.circle_flown = 0.0  # angle flown around the circle [rad]
@@ -296,26 +249,21 @@ class Navigator:
 
     # -- targets given by commands -----------------------------------------------------------
 
-    def enter(self, mode: Mode, nav: NavState) -> None:
-        """Initialise a mode's targets from where the vehicle is."""
+    def enter(self, mode: FlightMode, nav: NavState) -> None:
+        """Initialise a mode's targets from where the vehicle is, then the mode's own."""
         self.target_ne = (nav.north, nav.east) if nav.position_valid else None
         self.target_alt = nav.altitude
         self.target_yaw = nav.yaw
         self.attitude_target = None
         self.velocity_target = None
-        self.landing = mode == Mode.LAND
+        self.landing = False
         self.taking_off = False
-        self.rtl_stage = "climb" if mode == Mode.RTL else ""
+        self.rtl_stage = ""
         self.loiter_until_us = None
-        self._end_circle()
-        self.auto_yaw = (auto_yaw_default(self.limits.wp_yaw_behavior, rtl=True)
-                         if mode == Mode.RTL else AutoYaw.HOLD)
+        self.end_circle()
+        self.auto_yaw = AutoYaw.HOLD
         self.pos_ctl.reset()
-        if mode == Mode.AUTO:
-            # Resume at the current item; a finished (or emptied) mission starts again.
-            if self.mission_done or self.current_item is None:
-                self.mission_index = 0
-            self.start_mission(self.mission_index, nav)
+        mode.enter(self, nav)
 
     def takeoff(self, altitude: float, nav: NavState) -> None:
         """Climb to ``altitude`` [m above home] holding the current horizontal position."""
@@ -422,9 +370,11 @@ class Navigator:
         return (self.velocity_target is not None
                 and now_us - self.velocity_target_us <= VELOCITY_TARGET_TIMEOUT_US)
 
-    def update_position(self, mode: Mode, nav: NavState, pilot: PilotInput, dt: float) -> None:
-        """Position loop (50 Hz): lean angles for the modes that hold or track a position.
-        While attitude targets fly the vehicle the loop rests (no integrator wind-up)."""
+    def update_position(self, mode: FlightMode, nav: NavState, pilot: PilotInput,
+                        dt: float) -> None:
+        """Position loop (50 Hz): the mode's lean angles, for the modes that hold or track a
+        position, and the automatic heading of the modes that have one. While attitude
+        targets fly the vehicle the loop rests (no integrator wind-up)."""
         if not nav.position_valid or self.attitude_target_active(nav.t_us):
             self.lean = (0.0, 0.0)
             self.lean_target = NO_LEAN
@@ -434,33 +384,27 @@ class Navigator:
         vel = (nav.v_north, nav.v_east)
         if self.target_ne is None:
             self.target_ne = pos
-        if mode == Mode.LOITER and (pilot.roll or pilot.pitch):
-            # Sticks fly a velocity; the held position follows the vehicle.
-            c, s = math.cos(nav.yaw), math.sin(nav.yaw)
-            fwd, right = -pilot.pitch * self.speed, pilot.roll * self.speed
-            lean = self.pos_ctl.update_velocity((c * fwd - s * right, s * fwd + c * right), vel,
-                                                nav.yaw, dt)
-            self.target_ne = pos
-        elif mode == Mode.GUIDED and self.velocity_target_active(nav.t_us):
-            # A velocity target flies the velocity loop, as the sticks do in LOITER; the held
-            # position follows the vehicle, so it stops where it is when the target ends.
-            v_north, v_east, _ = self.velocity_target  # type: ignore[misc]
-            lean = self.pos_ctl.update_velocity((v_north, v_east), vel, nav.yaw, dt)
-            self.target_ne = pos
-        elif self.circling and mode == Mode.AUTO:
-            self._step_circle(dt)
-            lean = self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt, self.velocity_ff)
-        elif self.spline is not None and mode == Mode.AUTO:
-            self._step_spline(pos, dt)
-            lean = self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt, self.velocity_ff)
-        else:
-            lean = self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt)
+        lean = mode.lean(self, nav, pos, vel, pilot, dt)
         self.lean = (lean.roll, lean.pitch)
         self.lean_target = lean
-        if self.auto_yaw != AutoYaw.HOLD and mode in (Mode.AUTO, Mode.GUIDED, Mode.RTL):
-            self._update_heading(nav, dt)
+        if self.auto_yaw != AutoYaw.HOLD and mode.auto_heading:
+            self.update_heading(nav, dt)
 
-    def _update_heading(self, nav: NavState, dt: float) -> None:
+    def track_target(self, nav: NavState, pos: tuple[float, float], vel: tuple[float, float],
+                     dt: float) -> LeanTarget:
+        """The lean angles that fly to (and hold) the position target."""
+        return self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt)  # type: ignore[arg-type]
+
+    def track_velocity(self, velocity: tuple[float, float], nav: NavState,
+                       pos: tuple[float, float], vel: tuple[float, float],
+                       dt: float) -> LeanTarget:
+        """The lean angles that fly ``velocity`` [m/s, north, east]; the held position
+        follows the vehicle, so it stops where it is when the velocity demand ends."""
+        lean = self.pos_ctl.update_velocity(velocity, vel, nav.yaw, dt)
+        self.target_ne = pos
+        return lean
+
+    def update_heading(self, nav: NavState, dt: float) -> None:
         """Move the heading target by the automatic heading mode (at the position-loop rate,
         ``dt`` [s]), at most ATC_SLEW_YAW per second (a CONDITION_YAW at its own rate)."""
         mode = self.auto_yaw
@@ -498,7 +442,7 @@ class Navigator:
         limit = self.limits.yaw_slew * dt
         self.target_yaw = wrap_pi(current + max(-limit, min(limit, wrap_pi(desired - current))))
 
-    def _step_circle(self, dt: float) -> None:
+    def step_circle(self, dt: float) -> None:
         """Move the LOITER_TURNS target point along its circle by one position-loop tick."""
         c = self.circle
         if c is None:
@@ -510,7 +454,7 @@ class Navigator:
         speed = c.rate * c.radius
         self.velocity_ff = (-speed * sin_a, speed * cos_a)
 
-    def _step_spline(self, position: tuple[float, float], dt: float) -> None:
+    def step_spline(self, position: tuple[float, float], dt: float) -> None:
         """Move the SPLINE_WAYPOINT target point along its curve at the move speed, by one
         position-loop tick, while the vehicle keeps within SPLINE_LEASH_S of it; at the end
         the leg becomes an ordinary arrival at its point."""
@@ -533,79 +477,34 @@ class Navigator:
         self.target_ne = spline.point(self.spline_s)
         self.velocity_ff = (d_north / length * self.speed, d_east / length * self.speed)
 
-    def _end_circle(self) -> None:
+    def end_circle(self) -> None:
+        """No LOITER_TURNS circle or SPLINE_WAYPOINT curve is flown any more."""
         self.circle = None
         self.circling = False
         self.spline = None
         self.velocity_ff = (0.0, 0.0)
 
-    def setpoint(self, mode: Mode, nav: NavState, pilot: PilotInput) -> Setpoint:
-        """The fast loop's demand for the current mode."""
+    def setpoint(self, mode: FlightMode, nav: NavState, pilot: PilotInput) -> Setpoint:
+        """The fast loop's demand: the current mode's setpoint."""
         if self.target_yaw is None:
             self.target_yaw = nav.yaw
-        if mode == Mode.STABILIZE:
-            return Setpoint(*self._stick_attitude(pilot), self._pilot_yaw(pilot),
-                            thrust=self._throttle_curve(pilot.throttle))
-        if mode == Mode.ALT_HOLD:
-            climb = self._stick_climb(pilot.throttle)
-            return Setpoint(*self._stick_attitude(pilot), self._pilot_yaw(pilot), climb=climb,
-                            altitude=self._climb_altitude(climb, nav))
-        if mode == Mode.LOITER:
-            climb = self._stick_climb(pilot.throttle)
-            return Setpoint(*self.lean, self.target_yaw, self._pilot_yaw(pilot), climb=climb,
-                            altitude=self._climb_altitude(climb, nav))
-        if mode in (Mode.GUIDED, Mode.GUIDED_NOGPS):
-            att = self.attitude_target
-            if att is not None and not self.attitude_target_active(nav.t_us):
-                # The attitude targets stopped: hold level where the vehicle is now.
-                self.attitude_target = None
-                self.target_ne = (nav.north, nav.east) if nav.position_valid else None
-                self.target_alt = nav.altitude
-                att = None
-            if att is not None:
-                roll, pitch, yaw, yaw_rate, climb = att
-                altitude = self._climb_altitude(climb, nav)
-                if yaw_rate is not None:
-                    return Setpoint(roll, pitch, self._advance_yaw(yaw_rate), yaw_rate,
-                                    climb=climb, altitude=altitude)
-                self.target_yaw = yaw
-                return Setpoint(roll, pitch, yaw, climb=climb, altitude=altitude)
-            if mode == Mode.GUIDED_NOGPS:
-                return self._hold(nav)._replace(roll=0.0, pitch=0.0)
-            if self.velocity_target is not None:
-                if self.velocity_target_active(nav.t_us):
-                    climb = self.velocity_target[2]
-                    return Setpoint(*self.lean, self.target_yaw, climb=climb,
-                                    altitude=self._climb_altitude(climb, nav))
-                # The velocity targets stopped: stop and hold where the vehicle is now.
-                self.velocity_target = None
-                self.target_ne = (nav.north, nav.east) if nav.position_valid else None
-                self.target_alt = nav.altitude
-            return self._hold(nav)
-        if mode == Mode.BRAKE:
-            # Stop where the mode was entered and hold there (position and altitude).
-            return self._hold(nav)
-        if mode == Mode.LAND:
-            return self._land(nav)
-        if mode == Mode.RTL:
-            return self._rtl(nav)
-        if mode == Mode.AUTO:
-            return self._auto(nav)
-        return Setpoint(0.0, 0.0, self.target_yaw, climb=0.0)
+        return mode.setpoint(self, nav, pilot)
 
     # -- pieces ------------------------------------------------------------------------------
 
-    def _stick_attitude(self, pilot: PilotInput) -> tuple[float, float, float]:
+    def stick_attitude(self, pilot: PilotInput) -> tuple[float, float, float]:
+        """Roll and pitch [rad] from the sticks (up to ANGLE_MAX), and the yaw target."""
         a = self.limits.angle_max
         return (pilot.roll * a, -pilot.pitch * a, self.target_yaw)  # type: ignore[return-value]
 
-    def _pilot_yaw(self, pilot: PilotInput) -> float:
+    def pilot_yaw(self, pilot: PilotInput) -> float:
+        """The yaw stick's rate [rad/s], integrated into the yaw target."""
         rate = pilot.yaw * self.limits.pilot_yaw_rate
         if rate:
-            self._advance_yaw(rate)
+            self.advance_yaw(rate)
         return rate
 
-    def _advance_yaw(self, rate: float) -> float:
+    def advance_yaw(self, rate: float) -> float:
         """Integrate a yaw-rate demand into the yaw target over one fast-loop tick."""
         y = (self.target_yaw or 0.0) + rate * self.fast_dt
         self.target_yaw = math.atan2(math.sin(y), math.cos(y))
@@ -613,14 +512,14 @@ class Navigator:
 
     fast_dt = 0.002  # set by the firmware from SCHED_LOOP_RATE
 
-    def _throttle_curve(self, throttle: float) -> float:
+    def throttle_curve(self, throttle: float) -> float:
         """STABILIZE: stick 0 -> 0 N, 0.5 -> hover, 1 -> maximum (two linear pieces)."""
         lim = self.limits
         if throttle <= 0.5:
             return 2.0 * throttle * lim.hover_thrust
         return lim.hover_thrust + (throttle - 0.5) * 2.0 * (lim.max_thrust - lim.hover_thrust)
 
-    def _stick_climb(self, throttle: float) -> float:
+    def stick_climb(self, throttle: float) -> float:
         """ALT_HOLD/LOITER: the throttle stick is a climb rate, 10 % dead band around 0.5."""
         dz = 0.05
         lim = self.limits
@@ -630,7 +529,7 @@ class Navigator:
             return (throttle - 0.5 + dz) / (0.5 - dz) * lim.speed_down
         return 0.0
 
-    def _climb_altitude(self, climb: float, nav: NavState) -> float:
+    def climb_altitude(self, climb: float, nav: NavState) -> float:
         """The altitude target of a climb-rate demand [m]: moved at ``climb`` [m/s] every
         fast-loop tick and kept within the leash of the altitude, so a centred stick holds
         the altitude (not merely a zero climb rate, which lets it wander with the climb-rate
@@ -643,199 +542,49 @@ class Navigator:
         self.target_alt = target
         return target
 
-    def _hold(self, nav: NavState) -> Setpoint:
+    def hold(self, nav: NavState) -> Setpoint:
         """Fly to / hold the position and altitude targets (GUIDED, and the legs of RTL/AUTO)."""
         alt = self.target_alt if self.target_alt is not None else nav.altitude
         if self.taking_off and abs(alt - nav.altitude) < 0.1:
             self.taking_off = False
         return Setpoint(*self.lean, self.target_yaw, altitude=alt)  # type: ignore[arg-type]
 
-    def _land(self, nav: NavState) -> Setpoint:
+    def land(self, nav: NavState) -> Setpoint:
+        """The landing descent (LAND, and the last legs of RTL and AUTO): LAND_SPEED_HIGH,
+        then LAND_SPEED below LAND_ALT_LOW, holding the position target if there is one."""
         lim = self.limits
         speed = lim.land_speed if nav.altitude < lim.land_alt_low else lim.land_speed_high
         roll, pitch = self.lean if nav.position_valid else (0.0, 0.0)
         self.landing = True
         return Setpoint(roll, pitch, self.target_yaw, climb=-speed)  # type: ignore[arg-type]
 
-    def _distance_to_target(self, nav: NavState) -> float:
+    def distance_to_target(self, nav: NavState) -> float:
+        """Horizontal distance to the position target [m] (0 without one)."""
         if self.target_ne is None:
             return 0.0
         return math.hypot(self.target_ne[0] - nav.north, self.target_ne[1] - nav.east)
 
-    def _rtl(self, nav: NavState) -> Setpoint:
-        """RTL as ArduCopter: climb to RTL_ALT (or stay higher), return at RTL_SPEED, loiter
-        RTL_LOIT_TIME above home, then land (or, with RTL_ALT_FINAL, descend to it and hold)."""
-        lim = self.limits
-        if self.rtl_stage == "climb":
-            self.target_alt = max(lim.rtl_alt, nav.altitude)
-            if nav.altitude >= self.target_alt - 0.5:
-                self.rtl_stage = "return"
-                self.target_ne = self.home_ne
-                self._set_leg_speed(lim.rtl_speed)
-        elif self.rtl_stage == "return":
-            self.target_ne = self.home_ne
-            if self._distance_to_target(nav) < lim.wp_radius:
-                self.rtl_stage = "loiter"
-                self.loiter_until_us = nav.t_us + round(lim.rtl_loiter_s * 1e6)
-                self._set_leg_speed(self.speed)
-        elif self.rtl_stage == "loiter" and nav.t_us >= (self.loiter_until_us or 0):
-            self.rtl_stage = "land" if lim.rtl_alt_final <= 0.0 else "final"
-            self.target_alt = lim.rtl_alt_final
-        if self.rtl_stage == "land":
-            return self._land(nav)
-        return self._hold(nav)
-
-    def _set_leg_speed(self, speed: float) -> None:
+    def set_leg_speed(self, speed: float) -> None:
         """The position controller's speed for one leg (the commanded speed stays)."""
         self.pos_ctl.gains = replace(self.pos_ctl.gains, wpnav_speed=speed)
 
-    # -- AUTO --------------------------------------------------------------------------------
+    def arrived(self, nav: NavState) -> bool:
+        """Within WPNAV_RADIUS of the position target and 1 m of the altitude target."""
+        return (self.distance_to_target(nav) < self.limits.wp_radius
+                and abs((self.target_alt or 0.0) - nav.altitude) < 1.0)
 
-    @property
-    def current_item(self) -> MissionItem | None:
-        if 0 <= self.mission_index < len(self.mission):
-            return self.mission[self.mission_index]
-        return None
-
-    def start_mission(self, index: int, nav: NavState) -> None:
-        """Begin (or restart) the mission at item ``index``; from the first item (0 or 1) the
-        DO_JUMP counts start again, as ArduPilot's mission start resets them."""
-        self.mission_index = index
-        self.mission_done = False
-        if index <= 1:
-            self.jump_counts = {}
-        self._start_item(nav)
-
-    def _item_target(self, item: MissionItem, nav: NavState) -> tuple[tuple[float, float], float]:
-        """Where a NAV item goes: north/east from the EKF origin [m] and the altitude above
-        home [m], by the item's MAV_FRAME. x = y = 0 (or a frame without a position) means
-        here; z = 0 in a relative frame means the current altitude. ValueError for a frame
-        this vehicle does not fly or a position it cannot place."""
-        frame = item.frame
-        if frame in LOCAL_NED_FRAMES:
-            ne = (item.x / LOCAL_SCALE, item.y / LOCAL_SCALE)
-            alt = -item.z
-        elif frame == MAV_FRAME_LOCAL_ENU:
-            ne = (item.y / LOCAL_SCALE, item.x / LOCAL_SCALE)
-            alt = item.z
-        elif frame in GLOBAL_FRAMES or frame == MAV_FRAME_MISSION:
-            if (item.x == 0 and item.y == 0) or frame == MAV_FRAME_MISSION:
-                ne = (nav.north, nav.east)
-            elif self.origin_latlon is None:
-                raise ValueError("no position origin yet")
-            else:
-                ne = local_tangent_plane(item.x * 1e-7, item.y * 1e-7, *self.origin_latlon)
-            if frame in MSL_FRAMES:
-                if self.home_msl is None:
-                    raise ValueError("an altitude above sea level before home is set")
-                alt = item.z - self.home_msl
-            else:
-                alt = item.z if item.z > 0.0 else nav.altitude
-        else:
-            raise ValueError(f"frame {frame} is not flown")
-        if not (math.isfinite(ne[0]) and math.isfinite(ne[1]) and math.isfinite(alt)):
-            raise ValueError("a target that is not finite")
-        return ne, alt
-
-    def _start_item(self, nav: NavState) -> None:
-        """Start the NAV command at the current item or the first one after it: item 0 (home,
-        as ArduPilot stores it) is skipped, DO commands met on the way run, DO_JUMP is
-        followed, an item that cannot be flown is skipped with a warning. Then the DO commands
-        that follow the NAV command (up to the next NAV command or DO_JUMP) run at once, as
-        AP_Mission runs them while the NAV command flies."""
-        self._end_circle()
-        self.loiter_until_us = None
-        self.landing = False
-        mission = self.mission
-        visited = 0
-        while True:
-            item = self.current_item
-            if item is None:
-                self.mission_done = True
-                return
-            if self.mission_index == 0:
-                self.mission_index = 1
-                continue
-            visited += 1
-            if visited > 2 * len(mission):
-                self.warnings.append("Mission: no navigation command to fly (a DO_JUMP loop)")
-                self.mission_index = len(mission)
-                self.mission_done = True
-                return
-            command = item.command
-            if command == DO_JUMP:
-                self._jump(item)
-                continue
-            if command in NAV_COMMANDS:
-                problem = self._begin_nav(item, nav)
-                if not problem:
-                    break
-                self.warnings.append(f"Mission: item #{item.seq} skipped: {problem}")
-            else:
-                self._run_do(item, nav)
-            self.mission_index += 1
-        if self.item_started is not None:
-            self.item_started(item)
-        end = self.mission_index + 1
-        while end < len(mission) and mission[end].command not in NAV_COMMANDS and (
-                mission[end].command != DO_JUMP):
-            self._run_do(mission[end], nav)
-            end += 1
-        self.do_end = end
-
-    def _begin_nav(self, item: MissionItem, nav: NavState) -> str:
-        """Set the targets of a NAV command; the reason it cannot be flown, or ""."""
-        command = item.command
-        target, alt = (nav.north, nav.east), nav.altitude
-        if command in LOCATION_COMMANDS:
-            try:
-                target, alt = self._item_target(item, nav)
-            except ValueError as exc:
-                return str(exc)
-        if command == NAV_DELAY and not item.param1 >= 0.0:
-            return "a delay until a time of day is not supported"
-        if command == NAV_DELAY and not item.param1 <= MAX_HOLD_S:
-            return f"a delay longer than {MAX_HOLD_S:g} s"
-        if self.auto_yaw not in (AutoYaw.ROI, AutoYaw.FIXED) or (
-                self.auto_yaw == AutoYaw.FIXED and self.limits.wp_yaw_behavior != WP_YAW_NONE):
-            self.auto_yaw = auto_yaw_default(self.limits.wp_yaw_behavior,
-                                             rtl=command == NAV_RETURN_TO_LAUNCH)
-        if command == NAV_TAKEOFF:
-            self.taking_off = True
-            self.target_ne = (nav.north, nav.east)
-            self.target_alt = alt
-            if self.auto_yaw != AutoYaw.ROI:
-                self.auto_yaw = AutoYaw.HOLD
-        elif command == NAV_RETURN_TO_LAUNCH:
-            self.rtl_stage = "climb"
-        elif command == NAV_DELAY:
-            self.target_ne, self.target_alt = target, alt
-            self.loiter_until_us = nav.t_us + round(item.param1 * 1e6)  # checked finite above
-        elif command == NAV_LOITER_TURNS:
-            self._begin_circle(item, target, nav)
-            self.target_alt = alt
-        elif command == NAV_SPLINE_WAYPOINT:
-            self._begin_spline(target, nav)
-            self.target_alt = alt
-        else:
-            self.target_ne = target
-            if command != NAV_LAND:
-                self.target_alt = alt
-        if command != NAV_SPLINE_WAYPOINT:
-            self.spline_end_tangent = None
-        return ""
-
-    def _begin_spline(self, end: tuple[float, float], nav: NavState) -> None:
+    def begin_spline(self, end: tuple[float, float], following: tuple[float, float] | None,
+                     nav: NavState) -> None:
         """SPLINE_WAYPOINT: a cubic Hermite curve from the last destination (or here) through
         ``end``, as a Catmull-Rom spline: it leaves along the previous spline leg's end tangent
         (else straight toward ``end``) and passes ``end`` along the line from its start to the
-        next NAV item's point (else straight on); the target point runs along it at the move
-        speed (ArduPilot's spline differs in detail: AC_WPNav's SCurve and spline shapes)."""
+        next NAV item's point ``following`` (else straight on); the target point runs along it
+        at the move speed (ArduPilot's spline differs in detail: AC_WPNav's SCurve and spline
+        shapes)."""
         start = self.target_ne if self.target_ne is not None else (nav.north, nav.east)
         chord = (end[0] - start[0], end[1] - start[1])
         start_tangent = self.spline_end_tangent or chord
         end_tangent = chord
-        following = self._next_location(nav)
         if following is not None:
             end_tangent = (0.5 * (following[0] - start[0]), 0.5 * (following[1] - start[1]))
         self.spline = Spline(start, start_tangent, end, end_tangent)
@@ -843,35 +592,20 @@ class Navigator:
         self.spline_end_tangent = end_tangent
         self.target_ne = start
 
-    def _next_location(self, nav: NavState) -> tuple[float, float] | None:
-        """The point of the next NAV item after the current one, if it flies to one (DO items
-        skipped; None at a DO_JUMP, the end, or an item that cannot be placed)."""
-        for item in self.mission[self.mission_index + 1:]:
-            if item.command == DO_JUMP:
-                return None
-            if item.command in NAV_COMMANDS:
-                if item.command not in LOCATION_COMMANDS or item.command == NAV_TAKEOFF:
-                    return None
-                try:
-                    return self._item_target(item, nav)[0]
-                except ValueError:
-                    return None
-        return None
-
-    def _begin_circle(self, item: MissionItem, centre: tuple[float, float],
-                      nav: NavState) -> None:
-        """LOITER_TURNS: param1 turns, param3 radius [m] (0: CIRCLE_RADIUS; negative:
-        counter-clockwise), around ``centre``; first fly to the nearest point of the circle,
-        as ArduCopter's circle_movetoedge_start. The rate is CIRCLE_RATE, slower if the speed
-        around the circle would exceed the move speed."""
-        radius = abs(item.param3)
+    def begin_circle(self, turns: float, radius_param: float, centre: tuple[float, float],
+                     nav: NavState) -> None:
+        """LOITER_TURNS: ``turns`` turns (param1), radius ``radius_param`` [m] (param3; 0:
+        CIRCLE_RADIUS; negative: counter-clockwise), around ``centre``; first fly to the
+        nearest point of the circle, as ArduCopter's circle_movetoedge_start. The rate is
+        CIRCLE_RATE, slower if the speed around the circle would exceed the move speed."""
+        radius = abs(radius_param)
         if not (math.isfinite(radius) and radius > 0.0):
             radius = self.limits.circle_radius
         radius = max(1.0, min(radius, MAX_CIRCLE_RADIUS_M))
         rate = min(abs(self.limits.circle_rate), self.speed / radius)
-        if item.param3 < 0.0:
+        if radius_param < 0.0:
             rate = -rate
-        turns = min(item.param1, MAX_TURNS) if item.param1 > 0.0 else 0.0  # NaN: 0 turns
+        turns = min(turns, MAX_TURNS) if turns > 0.0 else 0.0  # NaN: 0 turns
         self.circle = Circle(centre[0], centre[1], radius, rate, turns * 2.0 * math.pi)
         d_north, d_east = nav.north - centre[0], nav.east - centre[1]
         distance = math.hypot(d_north, d_east)
@@ -879,116 +613,3 @@ class Navigator:
             d_north, d_east, distance = math.cos(nav.yaw), math.sin(nav.yaw), 1.0
         self.target_ne = (centre[0] + radius * d_north / distance,
                           centre[1] + radius * d_east / distance)
-
-    def _jump(self, item: MissionItem) -> None:
-        """DO_JUMP: param1 the item to jump to, param2 how many times (-1 forever); the jumps
-        made are counted per DO_JUMP item, and once they are used up the mission goes on."""
-        target, repeat = item.param1, item.param2
-        if not (math.isfinite(target) and target == int(target)
-                and 1 <= target < len(self.mission)):
-            self.warnings.append(f"Mission: DO_JUMP #{item.seq} to a missing item {target:g}")
-            self.mission_index += 1
-            return
-        done = self.jump_counts.get(item.seq, 0)
-        if repeat <= JUMP_REPEAT_FOREVER or done < repeat:
-            self.jump_counts[item.seq] = done + 1
-            self.mission_index = int(target)
-        else:
-            self.mission_index += 1
-
-    def _run_do(self, item: MissionItem, nav: NavState) -> None:
-        """Run one DO or CONDITION command (the others are ignored; set_mission warned)."""
-        if self.item_started is not None:
-            self.item_started(item)
-        command = item.command
-        if command == DO_CHANGE_SPEED:
-            # param1 speed type: 0 airspeed, 1 ground speed (both the horizontal speed of a
-            # copter), 2 climb and 3 descent speed (not changed here); param2 [m/s], -1 = no
-            # change
-            if item.param1 in (0.0, 1.0) and item.param2 > 0.0:
-                self.set_speed(item.param2)
-        elif command == CONDITION_YAW:
-            angle, rate = item.param1, item.param2
-            if not (0.0 <= angle <= 360.0 and math.isfinite(rate)):
-                self.warnings.append(f"Mission: CONDITION_YAW #{item.seq} skipped: angle "
-                                     f"{angle:g} not in 0..360 deg or rate {rate:g}")
-                return
-            direction = -1 if item.param3 < 0.0 else 1 if item.param3 > 0.0 else 0
-            self.set_fixed_yaw(angle, rate, direction, item.param4 > 0.0, nav.yaw)
-        elif command == DO_SET_ROI_NONE or (command == DO_SET_ROI and item.param1 == 0.0):
-            self.set_roi(None)
-        elif command in (DO_SET_ROI_LOCATION, DO_SET_ROI):
-            if item.x == 0 and item.y == 0:
-                self.set_roi(None)  # a zero location switches the ROI off, as ArduPilot
-                return
-            try:
-                roi, _ = self._item_target(item, nav)
-            except ValueError as exc:
-                self.warnings.append(f"Mission: item #{item.seq} skipped: {exc}")
-                return
-            self.set_roi(roi)
-
-    def _advance(self, nav: NavState) -> None:
-        """The current NAV command is done: go on after its DO commands."""
-        self.mission_index = max(self.mission_index + 1, self.do_end)
-        self._start_item(nav)
-
-    def _arrived(self, nav: NavState) -> bool:
-        """Within WPNAV_RADIUS of the position target and 1 m of the altitude target."""
-        return (self._distance_to_target(nav) < self.limits.wp_radius
-                and abs((self.target_alt or 0.0) - nav.altitude) < 1.0)
-
-    def _auto(self, nav: NavState) -> Setpoint:
-        item = self.current_item
-        if item is None or self.mission_done:
-            self.mission_done = True
-            return self._hold(nav)
-        cmd = item.command
-        if cmd == NAV_TAKEOFF:
-            if nav.altitude >= (self.target_alt or 0.0) - 0.3:
-                self.taking_off = False
-                self._advance(nav)
-            return self._hold(nav)
-        if cmd in WAYPOINT_COMMANDS:
-            if self.spline is None and self._arrived(nav):
-                hold_s = min(item.param1, MAX_HOLD_S) if item.param1 > 0.0 else 0.0
-                if self.loiter_until_us is None:
-                    self.loiter_until_us = nav.t_us + round(hold_s * 1e6)
-                if nav.t_us >= self.loiter_until_us:
-                    self._advance(nav)
-            return self._hold(nav)
-        if cmd == NAV_LOITER_UNLIM:
-            return self._hold(nav)  # until the mode or the current item changes
-        if cmd == NAV_DELAY:
-            if nav.t_us >= (self.loiter_until_us or 0):
-                self._advance(nav)
-            return self._hold(nav)
-        if cmd == NAV_LOITER_TURNS:
-            circle = self.circle
-            if circle is None:
-                self._advance(nav)
-            elif not self.circling:
-                if self._arrived(nav):
-                    self.circling = True
-                    self.circle_angle = math.atan2(nav.east - circle.east,
-                                                   nav.north - circle.north)
-                    self.circle_flown = 0.0
-                    if self.auto_yaw != AutoYaw.ROI:
-                        self.auto_yaw = AutoYaw.CIRCLE
-            elif self.circle_flown >= circle.angle_to_fly:
-                self._advance(nav)
-            return self._hold(nav)
-        if cmd == NAV_LAND:
-            if self._distance_to_target(nav) > self.limits.wp_radius and not self.landing:
-                return self._hold(nav)
-            sp = self._land(nav)
-            if nav.landed:
-                self._advance(nav)
-            return sp
-        if cmd == NAV_RETURN_TO_LAUNCH:
-            sp = self._rtl(nav)
-            if nav.landed and self.rtl_stage == "land":
-                self._advance(nav)
-            return sp
-        self._advance(nav)
-        return self._hold(nav)

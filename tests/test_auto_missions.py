@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 import pytest
 
-from firmware_emul.flight import (
+from firmware_emul.mission import (
     CONDITION_YAW,
     DO_CHANGE_SPEED,
     DO_JUMP,
@@ -109,7 +109,7 @@ def test_the_heading_turns_toward_the_next_waypoint_by_default() -> None:
     legs: dict[int, list[float]] = {1: [], 2: []}
 
     def sample(s: InProcessSim) -> None:
-        index = s.firmware.nav.mission_index
+        index = s.firmware.mission_executor.index
         north, east = s.world.outputs()[0], -s.world.outputs()[1]
         target = (n0, e0 + 30.0) if index == 1 else (n0 - 20.0, e0 + 30.0)
         if index in legs and math.hypot(target[0] - north, target[1] - east) > 8.0:
@@ -143,15 +143,15 @@ def test_do_jump_repeats_its_count_then_goes_on() -> None:
     start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, n0 + 5.0, e0),
                 item(2, NAV_WAYPOINT, n0 + 5.0, e0 + 5.0), item(3, DO_JUMP, p1=1, p2=2),
                 item(4, NAV_WAYPOINT, n0, e0)])
-    visited = [sim.firmware.nav.mission_index]
+    visited = [sim.firmware.mission_executor.index]
 
     def sample(s: InProcessSim) -> None:
-        if s.firmware.nav.mission_index != visited[-1]:
-            visited.append(s.firmware.nav.mission_index)
+        if s.firmware.mission_executor.index != visited[-1]:
+            visited.append(s.firmware.mission_executor.index)
 
     fly(sim, 60.0, sample)
     assert visited == [1, 2, 1, 2, 1, 2, 4, 5]  # 5: past the end, the mission is done
-    assert sim.firmware.nav.mission_done
+    assert sim.firmware.mission_executor.done
 
 
 @pytest.mark.slow
@@ -165,14 +165,14 @@ def test_do_jump_minus_one_repeats_forever() -> None:
     last = [1]
 
     def sample(s: InProcessSim) -> None:
-        index = s.firmware.nav.mission_index
+        index = s.firmware.mission_executor.index
         if index != last[0]:
             visits[0] += index == 1
             last[0] = index
 
     fly(sim, 60.0, sample)
     assert visits[0] >= 5
-    assert sim.firmware.nav.mission_index in (1, 2)  # never reaches the LAND
+    assert sim.firmware.mission_executor.index in (1, 2)  # never reaches the LAND
 
 
 @pytest.mark.slow
@@ -184,7 +184,7 @@ def test_loiter_time_holds_for_its_seconds_after_arriving() -> None:
     fw = sim.firmware
     assert sim.run_until(lambda s: fw.nav.loiter_until_us is not None, 20.0)
     arrived_us = sim.t_us
-    assert sim.run_until(lambda s: fw.nav.mission_index == 2, 10.0)
+    assert sim.run_until(lambda s: fw.mission_executor.index == 2, 10.0)
     assert (sim.t_us - arrived_us) / 1e6 == pytest.approx(4.0, abs=0.01)
     o = sim.world.outputs()
     assert math.hypot(o[0] - (n0 + 8.0), -o[1] - e0) < 2.5  # it waited at the point
@@ -198,7 +198,7 @@ def test_nav_delay_holds_in_place_for_its_seconds() -> None:
                 item(2, NAV_WAYPOINT, n0 + 10.0, e0)])
     fw = sim.firmware
     t0 = sim.t_us
-    assert sim.run_until(lambda s: fw.nav.mission_index == 2, 10.0)
+    assert sim.run_until(lambda s: fw.mission_executor.index == 2, 10.0)
     assert (sim.t_us - t0) / 1e6 == pytest.approx(3.0, abs=0.01)
     assert math.hypot(*(a - b for a, b in zip(here(sim), (n0, e0), strict=True))) < 1.0
 
@@ -258,7 +258,7 @@ def test_roi_turns_the_nose_to_the_point_and_roi_none_gives_it_back() -> None:
     to_waypoint: list[float] = []
 
     def sample(s: InProcessSim) -> None:
-        index = s.firmware.nav.mission_index
+        index = s.firmware.mission_executor.index
         if index == 1:
             to_roi.append(angle_between_deg(heading_deg(s), bearing_to_roi(s)))
         elif index == 3 and -s.world.outputs()[1] < e0 + 22.0:
@@ -300,12 +300,12 @@ def test_loiter_turns_circles_its_turns_around_the_point() -> None:
     radii: list[float] = []
 
     def sample(s: InProcessSim) -> None:
-        if s.firmware.nav.mission_index == 1:
+        if s.firmware.mission_executor.index == 1:
             o = s.world.outputs()
             radii.append(math.hypot(o[0] - centre[0], -o[1] - centre[1]))
 
     fly(sim, 30.0, sample)
-    assert fw.nav.mission_index == 2
+    assert fw.mission_executor.index == 2
     # one turn of 6 m at CIRCLE_RATE 20 deg/s: 18 s
     assert len(radii) * DT == pytest.approx(18.0, abs=1.0)
     assert (sim.t_us - t0) > 18e6
@@ -327,11 +327,11 @@ def test_spline_waypoints_are_passed_through_without_stopping() -> None:
         north, east = s.world.outputs()[0], -s.world.outputs()[1]
         for i, (pn, pe) in enumerate(points):
             closest[i] = min(closest[i], math.hypot(north - pn, east - pe))
-        if s.firmware.nav.mission_index in (2, 3):  # the legs through the two corners
+        if s.firmware.mission_executor.index in (2, 3):  # the legs through the two corners
             corner_speeds.append(s.firmware.telemetry().groundspeed)
 
     fly(sim, 40.0, sample)
-    assert sim.firmware.nav.mission_done
+    assert sim.firmware.mission_executor.done
     assert max(closest) < 1.5  # through each point
     assert min(corner_speeds) > 3.0  # round the 90 deg corners at speed, no stop
 
@@ -359,7 +359,7 @@ def test_do_land_start_command_flies_the_landing_sequence() -> None:
     fw = sim.firmware
     assert fw.set_mode(Mode.LOITER).ok
     assert fw.start_landing_sequence().ok
-    assert fw.modes.mode == Mode.AUTO and fw.nav.mission_index == 3
+    assert fw.modes.mode == Mode.AUTO and fw.mission_executor.index == 3
     assert sim.run_until(lambda s: not fw.arming.armed, 60.0)
     o = sim.world.outputs()
     assert math.hypot(o[0] - n0, -o[1] - (e0 + 6.0)) < 1.5

@@ -148,7 +148,7 @@ def test_auto_touchdown_mid_mission_idles_and_disarms_after_disarm_delay() -> No
     motors idle (ArduCopter's ground handling) and DISARM_DELAY (10 s) later it disarms."""
     sim = airborne(altitude=4.0)
     fw = sim.firmware
-    lat, lon, home_msl = fw.home
+    lat, lon, home_msl = fw.frame.home
     below = MissionItem(1, 0, 16, 0, 1, 0.0, 0.0, 0.0, 0.0, round((lat + 8e-5) * 1e7),
                         round(lon * 1e7), home_msl - 3.0)
     beyond = MissionItem(2, 3, 16, 0, 1, 0.0, 0.0, 0.0, 0.0, round((lat + 3e-4) * 1e7),
@@ -180,7 +180,7 @@ def test_a_flat_battery_in_auto_is_reported_empty() -> None:
     world = WorldConfig(dynamics="rigid-body", battery=BatteryParams(capacity_ah=0.3))
     sim = airborne(store, altitude=10.0, world=world)
     fw = sim.firmware
-    lat, lon, _ = fw.home
+    lat, lon, _ = fw.frame.home
     items = [MissionItem(0, 0, 16, 0, 1, 0.0, 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7),
                          0.0)]
     for seq in range(1, 40):

@@ -56,7 +56,7 @@ def test_an_item_that_cannot_be_placed_is_skipped_with_a_warning():
     sim = airborne()
     fw = sim.firmware
     items = [item(0, 16, 0), item(1, 16, 5, x=524030000, y=169510000, z=60.0)]  # MSL frame
-    fw.nav.home_msl = None  # an altitude above the sea cannot be placed without a home
+    fw.frame.home = None  # an altitude above the sea cannot be placed without a home
     assert fw.set_mission(0, items).ok
     assert fw.mission_start(0).ok
     sim.run_for(0.5)
@@ -131,7 +131,7 @@ def test_the_fence_mission_survives_a_reboot_and_does_not_move_with_home():
     assert fw.set_mission(1, fence_circle(lat, lon, 30.0)).ok
     sim.run_for(0.3)
     assert fw.fence.active  # inside an exclusion zone
-    fw.set_home(lat + 0.001, lon, fw.home[2])  # home 110 m north: the zone stays put
+    fw.set_home(lat + 0.001, lon, fw.frame.home[2])  # home 110 m north: the zone stays put
     fw.fence.breaches = ()
     sim.run_for(0.3)
     assert fw.fence.active
@@ -155,7 +155,7 @@ def test_moving_home_changes_the_relative_altitude_not_the_altitude_above_the_se
     sim = airborne(altitude=6.0)
     fw = sim.firmware
     before = fw.telemetry()
-    assert fw.set_home(before.lat_deg, before.lon_deg, fw.home[2] + 50.0).ok
+    assert fw.set_home(before.lat_deg, before.lon_deg, fw.frame.home[2] + 50.0).ok
     after = fw.telemetry()
     assert after.alt_msl_m == pytest.approx(before.alt_msl_m, abs=0.2)
     assert after.relative_alt_m == pytest.approx(before.relative_alt_m - 50.0, abs=0.2)
@@ -191,10 +191,10 @@ def test_auto_starts_a_finished_mission_again():
     mission = [item(0, 16, 0), item(1, 16, 6, round(lat * 1e7), round(lon * 1e7), 5.0)]
     assert fw.set_mission(0, mission).ok
     assert fw.mission_start(0).ok
-    assert sim.run_until(lambda s: fw.nav.mission_done, 20.0)
+    assert sim.run_until(lambda s: fw.mission_executor.done, 20.0)
     assert fw.set_mode(Mode.LOITER).ok
     assert fw.set_mode(Mode.AUTO).ok
-    assert not fw.nav.mission_done and fw.nav.mission_index == 1
+    assert not fw.mission_executor.done and fw.mission_executor.index == 1
 
 
 def test_a_position_target_on_the_ground_waits_for_a_takeoff():

@@ -25,6 +25,8 @@ from firmware_emul.control.position import PositionController
 from firmware_emul.firmware import Firmware
 from firmware_emul.flight import Navigator, NavLimits, NavState, PilotInput
 from firmware_emul.hal.board import BoardConfig
+from firmware_emul.modes.alt_hold import AltHold
+from firmware_emul.nav_frame import NavFrame
 from firmware_emul.vehicle.modes import Mode
 from sitl.frames import euler_to_quat, wrap_pi
 from sitl.physics.world import WorldConfig
@@ -295,13 +297,13 @@ def _nav(altitude: float) -> NavState:
 
 
 def test_alt_hold_centred_stick_holds_the_altitude_target() -> None:
-    nav = Navigator(PositionController(), _limits())
-    nav.enter(Mode.ALT_HOLD, _nav(5.0))
+    nav, alt_hold = Navigator(PositionController(), _limits(), NavFrame()), AltHold()
+    nav.enter(alt_hold, _nav(5.0))
     for altitude in (5.0, 4.9, 5.08):  # the vehicle wanders: the target stays
-        sp = nav.setpoint(Mode.ALT_HOLD, _nav(altitude), PilotInput(throttle=0.5))
+        sp = nav.setpoint(alt_hold, _nav(altitude), PilotInput(throttle=0.5))
         assert sp.altitude == pytest.approx(5.0) and sp.climb == 0.0
     # full stick: the target climbs at PILOT_SPEED_UP, leashed to 2.5 m above the vehicle
     for _ in range(2000):
-        sp = nav.setpoint(Mode.ALT_HOLD, _nav(5.0), PilotInput(throttle=1.0))
+        sp = nav.setpoint(alt_hold, _nav(5.0), PilotInput(throttle=1.0))
     assert sp.climb == pytest.approx(2.5)
     assert sp.altitude == pytest.approx(7.5)

@@ -567,13 +567,10 @@ class OnboardLogger:
         origin = fw.origin
         if origin is None or not fw.position_valid:
             return
-        # imported here: firmware_emul.firmware imports this module
-        from firmware_emul.firmware import _offset_latlon
-
         pos = fw.position.estimate()
         alt_msl = fw.zero_msl + fw.altitude.estimate().altitude
         home = fw.home
-        lat_deg, lon_deg = _offset_latlon(origin[0], origin[1], pos.north, pos.east)
+        lat_deg, lon_deg = fw.frame.to_latlon(pos.north, pos.east)
         lat, lon = _i32(lat_deg * 1e7), _i32(lon_deg * 1e7)
         t = fw.now_us
         self._write(ls.POS.encode(t, lat, lon, alt_msl,

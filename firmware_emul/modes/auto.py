@@ -1,0 +1,51 @@
+"""AUTO: fly the stored mission (its item sequencing is ``firmware_emul.mission``)."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+from firmware_emul.control.position import LeanTarget
+from firmware_emul.flight import Navigator, NavState, PilotInput, Setpoint
+from firmware_emul.mission import MissionExecutor
+from firmware_emul.modes.base import FlightMode
+from firmware_emul.vehicle.modes import Mode
+
+
+class Auto(FlightMode):
+    """AUTO (ArduCopter ModeAuto), flying ``mission``."""
+
+    number: ClassVar[Mode] = Mode.AUTO
+    accepts_heading_commands: ClassVar[bool] = True
+    auto_heading: ClassVar[bool] = True
+
+    def __init__(self, mission: MissionExecutor) -> None:
+        super().__init__()
+        self.mission = mission
+
+    def enter(self, nav: Navigator, state: NavState) -> None:
+        self.mission.resume(state)
+
+    def setpoint(self, nav: Navigator, state: NavState, pilot: PilotInput) -> Setpoint:
+        return self.mission.step(state)
+
+    def lean(self, nav: Navigator, state: NavState, pos: tuple[float, float],
+             vel: tuple[float, float], pilot: PilotInput, dt: float) -> LeanTarget:
+        """A LOITER_TURNS circle or a SPLINE_WAYPOINT curve moves the target point along it
+        (its velocity the feed-forward); else the position target is flown."""
+        if nav.circling:
+            nav.step_circle(dt)
+        elif nav.spline is not None:
+            nav.step_spline(pos, dt)
+        else:
+            return nav.track_target(state, pos, vel, dt)
+        return nav.pos_ctl.update(nav.target_ne, pos, vel, state.yaw, dt,  # type: ignore[arg-type]
+                                  nav.velocity_ff)
+
+    def throttle_zero(self, nav: Navigator, state: NavState, pilot: PilotInput | None,
+                      touched_down: bool) -> bool:
+        """ArduCopter's AUTO idles on the ground once landed (make_safe_ground_handling)
+        unless a takeoff item is flying; this one also flies a first waypoint from the ground
+        (ArduCopter needs a takeoff item), so only a touchdown after arming idles it."""
+        item = self.mission.current_item
+        return (item is None or self.mission.done
+                or (touched_down and not nav.taking_off))
