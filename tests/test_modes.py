@@ -1,5 +1,6 @@
-"""Flight modes (numbers, base_mode bits, system_status, ModeManager refusals) and the failsafe
-monitors (GCS heartbeat loss, battery, sensor link) at exact simulated times."""
+"""Flight modes (numbers, base_mode bits, system_status, ModeManager refusals, the mode
+classes' rules) and the failsafe monitors (GCS heartbeat loss, battery, sensor link) at exact
+simulated times."""
 
 from __future__ import annotations
 
@@ -7,6 +8,11 @@ import math
 
 import pytest
 
+from firmware_emul.control.position import PositionController
+from firmware_emul.flight import Navigator, NavLimits, NavState
+from firmware_emul.mission import MissionExecutor
+from firmware_emul.modes.registry import flight_modes
+from firmware_emul.nav_frame import NavFrame
 from firmware_emul.vehicle.failsafe import (
     BATTERY_CRITICAL,
     BATTERY_LOW,
@@ -124,6 +130,45 @@ def test_mode_manager_changes_and_refusals() -> None:
 def test_mode_manager_initial_must_be_implemented() -> None:
     with pytest.raises(ValueError, match="initial mode FLIP is not implemented"):
         ModeManager(Mode.FLIP)
+
+
+def navigator() -> Navigator:
+    limits = NavLimits(angle_max=0.5, wpnav_speed=5.0, speed_up=2.5, speed_down=1.5,
+                       wp_radius=2.0, rtl_alt=15.0, land_speed=0.5, land_speed_high=1.5,
+                       land_alt_low=10.0, pilot_yaw_rate=1.5, alt_leash_up=2.5,
+                       alt_leash_down=1.5, hover_thrust=22.6, max_thrust=56.3, rtl_speed=5.0,
+                       rtl_alt_final=0.0, rtl_loiter_s=5.0)
+    return Navigator(PositionController(), limits, NavFrame())
+
+
+def test_every_implemented_mode_has_its_flight_mode_class() -> None:
+    modes = flight_modes(MissionExecutor(navigator(), NavFrame()))
+    assert set(modes) == set(IMPLEMENTED_MODES)
+    for number, mode in modes.items():
+        assert mode.number == number and mode.info is MODES[number]
+    # the rules the firmware and the commands read, as ArduCopter's modes have them
+    assert {m for m, mode in modes.items() if mode.manual_throttle} == {Mode.STABILIZE}
+    assert {m for m, mode in modes.items() if mode.in_guided_mode} == {
+        Mode.GUIDED, Mode.GUIDED_NOGPS}
+    assert {m for m, mode in modes.items() if mode.flies_position_targets} == {Mode.GUIDED}
+    assert {m for m, mode in modes.items() if mode.accepts_heading_commands} == {
+        Mode.GUIDED, Mode.AUTO}
+    assert {m for m, mode in modes.items() if mode.auto_heading} == {
+        Mode.GUIDED, Mode.AUTO, Mode.RTL}
+    assert {m for m, mode in modes.items() if mode.climb_rate_demand} == {
+        Mode.STABILIZE, Mode.ALT_HOLD, Mode.LOITER, Mode.GUIDED_NOGPS}
+
+
+def test_entering_a_mode_sets_its_own_targets() -> None:
+    nav = navigator()
+    modes = flight_modes(MissionExecutor(nav, NavFrame()))
+    here = NavState(0, 0.0, 0.0, 0.3, 1.0, 2.0, 0.0, 0.0, 5.0, 0.0, True, False)
+    nav.enter(modes[Mode.RTL], here)
+    assert nav.rtl_stage == "climb" and not nav.landing
+    nav.enter(modes[Mode.LAND], here)
+    assert nav.landing and nav.rtl_stage == ""
+    nav.enter(modes[Mode.LOITER], here)
+    assert not nav.landing and nav.target_ne == (1.0, 2.0) and nav.target_alt == 5.0
 
 
 # --- GCS failsafe ----------------------------------------------------------------------------
