@@ -170,7 +170,7 @@ def test_position_origins_vibration_motors_and_performance(tmp_path):
     origins = {m.Type: (m.Lat, m.Lng, m.Alt) for m in by_type["ORGN"]}
     assert c["ORGN"] == 2  # Type 0 the EKF origin, 1 home [deg, deg, m]
     assert origins[0] == pytest.approx(fw.origin, abs=1e-2)  # Alt in cm
-    assert origins[1] == pytest.approx(fw.home, abs=1e-2)
+    assert origins[1] == pytest.approx(fw.frame.home, abs=1e-2)
     vibe = by_type["VIBE"][-1]
     assert (vibe.VibeX, vibe.VibeY, vibe.VibeZ) == pytest.approx(
         fw.sensors.imu.vibration.levels(), rel=1e-6)

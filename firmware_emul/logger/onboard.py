@@ -568,8 +568,8 @@ class OnboardLogger:
         if origin is None or not fw.position_valid:
             return
         pos = fw.position.estimate()
-        alt_msl = fw.zero_msl + fw.altitude.estimate().altitude
-        home = fw.home
+        alt_msl = fw.frame.zero_msl + fw.altitude.estimate().altitude
+        home = fw.frame.home
         lat_deg, lon_deg = fw.frame.to_latlon(pos.north, pos.east)
         lat, lon = _i32(lat_deg * 1e7), _i32(lon_deg * 1e7)
         t = fw.now_us
@@ -587,7 +587,7 @@ class OnboardLogger:
         """ORGN for the EKF origin (Type 0) and home (Type 1) when either is new to the log."""
         t = fw.now_us
         for kind, point, logged in ((ORIGIN_TYPE_EKF, fw.origin, self._logged_origin),
-                                    (ORIGIN_TYPE_HOME, fw.home, self._logged_home)):
+                                    (ORIGIN_TYPE_HOME, fw.frame.home, self._logged_home)):
             if point is None or point == logged:
                 continue
             self._write(ls.ORGN.encode(t, kind, _i32(point[0] * 1e7), _i32(point[1] * 1e7),
