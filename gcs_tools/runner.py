@@ -41,7 +41,7 @@ from gcs_tools.connection import (
     mission_result_name,
     result_name,
 )
-from gcs_tools.missionfiles import GLOBAL_FRAMES, MissionFileError, MissionItem, read_mission
+from gcs_tools.missionfiles import GLOBAL_FRAMES, MissionItem
 from gcs_tools.scenario import (
     SYSTEM_STATUS_NAMES,
     ArmStep,
@@ -230,21 +230,14 @@ class SpeedupPacer:
 
 
 def world_config_of(spec: VehicleSpec):
-    """The sitl WorldConfig of a ``[vehicle]`` table (validated by gcs_tools.scenario)."""
-    from sitl.geodesy import DEFAULT_HOME, parse_home
-    from sitl.physics.disturbances import parse_impulse
-    from sitl.physics.wind import parse_gust, parse_turbulence, parse_wind
-    from sitl.physics.world import ADDITIONS, WorldConfig, parse_additions
+    """The sitl WorldConfig of a ``[vehicle]`` table (parsed by gcs_tools.scenario)."""
+    from sitl.physics.world import ADDITIONS, WorldConfig
 
     return WorldConfig(
-        dynamics=spec.dynamics, without=frozenset(spec.without),
-        additions=frozenset(ADDITIONS) if spec.additions is None
-        else parse_additions(spec.additions),
-        seed=spec.seed, home=parse_home(spec.home) if spec.home else DEFAULT_HOME,
-        steady_wind_nwu=parse_wind(spec.wind) if spec.wind else (0.0, 0.0, 0.0),
-        turbulence_w20=parse_turbulence(spec.turbulence) if spec.turbulence else 0.0,
-        gusts=tuple(parse_gust(g) for g in spec.gusts),
-        impulses=tuple(parse_impulse(i) for i in spec.impulses),
+        dynamics=spec.dynamics, without=spec.without,
+        additions=frozenset(ADDITIONS) if spec.additions is None else spec.additions,
+        seed=spec.seed, home=spec.home, steady_wind_nwu=spec.steady_wind_nwu,
+        turbulence_w20=spec.turbulence_w20_mps, gusts=spec.gusts, impulses=spec.impulses,
     )
 
 
@@ -715,10 +708,7 @@ class FlightRunner:
         return f"{name} = {answer.param_value:g}"
 
     def _mission_upload(self, step: MissionStep) -> str:
-        try:
-            items: list[MissionItem] = read_mission(step.path)
-        except MissionFileError as exc:
-            raise _StepFailed(str(exc)) from None
+        items = step.items
         mav = self.vehicle.mav
         count = len(items)
         end = self.now_s + step.timeout_s

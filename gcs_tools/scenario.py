@@ -15,11 +15,17 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gcs_tools.connection import COPTER_MODES, FAILURE_TYPES, FAILURE_UNITS, LANDED_STATES
+from gcs_tools.missionfiles import MissionFileError, MissionItem, read_mission
+from sitl.geodesy import DEFAULT_HOME, Home
+
+if TYPE_CHECKING:
+    from sitl.physics.disturbances import Impulse
+    from sitl.physics.wind import DiscreteGust
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -170,9 +176,11 @@ class FailStep(CommandStep):
 
 @dataclass(frozen=True)
 class MissionStep(CommandStep):
-    """``mission = "file.plan"``: upload the mission items of a .plan or QGC WPL 110 file."""
+    """``mission = "file.plan"``: upload the mission items of a .plan or QGC WPL 110 file
+    (read when the scenario is parsed; ``path`` names it in reports)."""
 
     path: Path
+    items: tuple[MissionItem, ...]
 
 
 @dataclass(frozen=True)
@@ -248,24 +256,53 @@ class VehicleSpec:
         additions: world additions (sitl.physics.world.ADDITIONS); None = all.
         params: firmware parameters set over the defaults (after ``params_file``).
         params_file: an ArduPilot .parm file, resolved against the scenario's folder.
-        home: "LAT,LON,ALT,HDG" (sitl.geodesy.parse_home), None = the default home.
-        wind: "SPEED,FROM_DEG[,VERTICAL]"; turbulence: light|moderate|severe|W20;
-        gusts: "START,DURATION,SPEED,FROM_DEG[,VERTICAL]" each;
-        impulses: "START,DURATION,FX,FY,FZ,TX,TY,TZ" each (from t = 0).
+        home: the start point (``home = "LAT,LON,ALT,HDG"``, sitl.geodesy.parse_home).
+        steady_wind_nwu: ``wind = "SPEED,FROM_DEG[,VERTICAL]"`` as a velocity NWU [m/s]
+            (sitl.physics.wind.parse_wind).
+        turbulence_w20_mps: ``turbulence = light|moderate|severe|W20`` as W20 [m/s], 0 = none.
+        gusts: ``gusts = ["START,DURATION,SPEED,FROM_DEG[,VERTICAL]", ...]``.
+        impulses: ``impulses = ["START,DURATION,FX,FY,FZ,TX,TY,TZ", ...]`` (from t = 0).
     """
 
     seed: int = 0
     speedup: float | None = None
     dynamics: str = "rigid-body"
-    without: tuple[str, ...] = ()
-    additions: tuple[str, ...] | None = None
+    without: frozenset[str] = frozenset()
+    additions: frozenset[str] | None = None
     params: tuple[tuple[str, float], ...] = ()
     params_file: Path | None = None
-    home: str | None = None
-    wind: str | None = None
-    turbulence: str | None = None
-    gusts: tuple[str, ...] = ()
-    impulses: tuple[str, ...] = ()
+    home: Home = DEFAULT_HOME
+    steady_wind_nwu: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turbulence_w20_mps: float = 0.0
+    gusts: tuple[DiscreteGust, ...] = ()
+    impulses: tuple[Impulse, ...] = ()
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled (a sweep sends its scenario to the workers) with the sitl records as
+        (class, field values): the compiled build's frozen records cannot be unpickled
+        themselves (unpickling assigns their fields)."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        records = (_as_call(values.pop("home")),
+                   tuple(_as_call(g) for g in values.pop("gusts")),
+                   tuple(_as_call(i) for i in values.pop("impulses")))
+        return _vehicle_spec, (values, *records)
+
+
+def _as_call(record: Any) -> tuple[type, tuple[Any, ...]]:
+    """A frozen dataclass record as (its class, its field values in order)."""
+    return type(record), tuple(getattr(record, f.name) for f in fields(record))
+
+
+def _vehicle_spec(values: dict[str, Any], home: tuple[type, tuple[Any, ...]],
+                  gusts: tuple[tuple[type, tuple[Any, ...]], ...],
+                  impulses: tuple[tuple[type, tuple[Any, ...]], ...]) -> VehicleSpec:
+    """The VehicleSpec of VehicleSpec.__reduce__."""
+    def make(call: tuple[type, tuple[Any, ...]]) -> Any:
+        cls, args = call
+        return cls(*args)
+
+    return VehicleSpec(**values, home=make(home), gusts=tuple(map(make, gusts)),
+                       impulses=tuple(map(make, impulses)))
 
 
 @dataclass(frozen=True)
@@ -440,7 +477,11 @@ def _parse_step(index: int, table: object, base: Path) -> Step:
         path = (base / value).resolve()
         if not path.is_file():
             raise ScenarioError(f"{where}: mission file {str(path)!r} does not exist")
-        return MissionStep(index, label, timeout, path)
+        try:
+            items = tuple(read_mission(path))
+        except MissionFileError as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
+        return MissionStep(index, label, timeout, path, items)
     if action == "wait":
         return WaitStep(index, label, _number(where, value, nonnegative=True))
     if action == "attitude":
@@ -594,9 +635,8 @@ def _parse_vehicle(table: object, base: Path) -> VehicleSpec:
                                 f"model; known: {', '.join(sorted(TERMS[dynamics]))}")
     additions = None
     if "with" in t:
-        additions = _names("[vehicle] with", t["with"])
         try:
-            parse_additions(additions)
+            additions = parse_additions(_names("[vehicle] with", t["with"]))
         except ValueError as exc:
             raise ScenarioError(f"[vehicle] {exc}") from None
     params: tuple[tuple[str, float], ...] = ()
@@ -611,35 +651,32 @@ def _parse_vehicle(table: object, base: Path) -> VehicleSpec:
     else:
         raise ScenarioError(f"[vehicle] params: expected a file name or {{ NAME = value }}, "
                             f"got {raw_params!r}")
-    texts: dict[str, str | None] = {}
+    values: dict[str, Any] = {}
     for key, parse in (("home", parse_home), ("wind", parse_wind),
                        ("turbulence", parse_turbulence)):
         raw = t.get(key)
         if raw is None:
-            texts[key] = None
             continue
         text = str(raw) if key == "turbulence" and _is_number(raw) else raw
         if not isinstance(text, str):
             raise ScenarioError(f"[vehicle] {key}: expected text, got {raw!r}")
         try:
-            parse(text)
+            values[key] = parse(text)
         except ValueError as exc:
             raise ScenarioError(f"[vehicle] {key}: {exc}") from None
-        texts[key] = text
-    lists: dict[str, tuple[str, ...]] = {}
+    events: dict[str, tuple[Any, ...]] = {}
     for key, parse in (("gusts", parse_gust), ("impulses", parse_impulse)):
-        items = _names(f"[vehicle] {key}", t.get(key, []))
-        for item in items:
-            try:
-                parse(item)
-            except ValueError as exc:
-                raise ScenarioError(f"[vehicle] {key}: {exc}") from None
-        lists[key] = tuple(items)
-    return VehicleSpec(seed=seed, speedup=speedup, dynamics=dynamics, without=tuple(without),
-                       additions=None if additions is None else tuple(additions),
-                       params=params, params_file=params_file, home=texts["home"],
-                       wind=texts["wind"], turbulence=texts["turbulence"],
-                       gusts=lists["gusts"], impulses=lists["impulses"])
+        try:
+            events[key] = tuple(parse(item)
+                                for item in _names(f"[vehicle] {key}", t.get(key, [])))
+        except ValueError as exc:
+            raise ScenarioError(f"[vehicle] {key}: {exc}") from None
+    return VehicleSpec(seed=seed, speedup=speedup, dynamics=dynamics,
+                       without=frozenset(without), additions=additions, params=params,
+                       params_file=params_file, home=values.get("home", DEFAULT_HOME),
+                       steady_wind_nwu=values.get("wind", (0.0, 0.0, 0.0)),
+                       turbulence_w20_mps=values.get("turbulence", 0.0),
+                       gusts=events["gusts"], impulses=events["impulses"])
 
 
 def _names(where: str, value: object) -> list[str]:
@@ -706,10 +743,9 @@ def with_overrides(scenario: Scenario, params: tuple[tuple[str, float], ...] = (
     spec = scenario.vehicle
     if wind is not None:
         try:
-            parse_wind(wind)
+            spec = replace(spec, steady_wind_nwu=parse_wind(wind))
         except ValueError as exc:
             raise ScenarioError(str(exc)) from None
-        spec = replace(spec, wind=wind)
     if params:
         merged = dict(spec.params)
         merged.update(params)

@@ -48,8 +48,8 @@ def roll_deg(path: Path) -> list[tuple[float, float]]:
 
 
 def test_eq52_pair_differs_after_the_impulse(flown):
-    assert load_scenario(EXAMPLES / "wge_without.toml").vehicle.without == ("euler-coupling-x",)
-    assert load_scenario(EXAMPLES / "wge_with.toml").vehicle.without == ()
+    assert load_scenario(EXAMPLES / "wge_without.toml").vehicle.without == {"euler-coupling-x"}
+    assert load_scenario(EXAMPLES / "wge_with.toml").vehicle.without == frozenset()
     a, log_a = flown("wge_with")
     b, log_b = flown("wge_without")
     start = next(r.start_s for r in a.results if r.step.label.startswith("disturb"))

@@ -5,6 +5,7 @@ random sleeps in the loop, and with the machine loaded)."""
 from __future__ import annotations
 
 import math
+import pickle
 import random
 import subprocess
 import sys
@@ -19,6 +20,7 @@ from hypothesis import strategies as st
 from firmware_emul.mavlink.dialect import mavlink2
 from gcs_tools import fly as fly_cli
 from gcs_tools.junit import junit_xml
+from gcs_tools.missionfiles import read_mission
 from gcs_tools.runner import (
     ERROR,
     FAIL,
@@ -41,6 +43,9 @@ from gcs_tools.scenario import (
     load_scenario,
     parse_scenario,
 )
+from sitl.geodesy import parse_home
+from sitl.physics.disturbances import parse_impulse
+from sitl.physics.wind import parse_gust, parse_turbulence, parse_wind
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -109,7 +114,13 @@ name = "back home"
     assert isinstance(check, ExpectStep) and check.within_s == 10 and check.hold_s == 2
     assert s.steps[15].equals == "RTL" and s.steps[15].label == "back home"
     v = s.vehicle
-    assert (v.seed, v.speedup, v.dynamics, v.turbulence) == (7, 4.0, "rigid-body", "light")
+    assert (v.seed, v.speedup, v.dynamics) == (7, 4.0, "rigid-body")
+    assert v.turbulence_w20_mps == parse_turbulence("light")
+    assert v.steady_wind_nwu == parse_wind("3,270") and v.home == parse_home("52.4,16.95,60,90")
+    assert v.gusts == (parse_gust("5,2,4,90"),)
+    assert v.impulses == (parse_impulse("1,0.1,0,0,0,0.1,0,0"),)
+    assert s.steps[10].items == tuple(read_mission(tmp_path / "m.plan"))
+    assert pickle.loads(pickle.dumps(s)) == s  # as a sweep sends it to its workers
 
 
 def test_every_example_parses():

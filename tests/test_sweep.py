@@ -34,6 +34,7 @@ from gcs_tools.sweep import (
     percentile,
     wilson_interval,
 )
+from sitl.physics.wind import parse_wind
 
 HOP = """name = "hop"
 [vehicle]
@@ -321,6 +322,6 @@ def test_scenario_overrides() -> None:
     scenario = parse_scenario('[vehicle]\nwind = "1,0"\nparams = { PSC_POSZ_P = 1.2 }\n'
                               '[[step]]\nwait = 1\n')
     changed = with_overrides(scenario, (("PSC_POSZ_P", 2.0), ("PSC_VELZ_P", 3.0)), "4,180")
-    assert changed.vehicle.wind == "4,180"
+    assert changed.vehicle.steady_wind_nwu == parse_wind("4,180")
     assert dict(changed.vehicle.params) == {"PSC_POSZ_P": 2.0, "PSC_VELZ_P": 3.0}
     assert with_overrides(scenario) == scenario
