@@ -22,20 +22,10 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from gcs_tools.connection import (
-    DEFAULT_URL,
-    GPS_FIX_NAMES,
-    LANDED_STATES,
-    CommandRefused,
-    GcsError,
-    ParamValue,
-    Telemetry,
-    Vehicle,
-    check_param_name,
-    connect,
-    failure_code,
-    mode_number,
-)
+from gcs_tools.client import DEFAULT_URL, CommandRefused, GcsError, Vehicle, connect
+from gcs_tools.client.action import failure_code
+from gcs_tools.client.param import ParamValue, check_param_name
+from gcs_tools.client.telemetry import GPS_FIX_NAMES, LANDED_STATES, Telemetry, mode_number
 from gcs_tools.missionfiles import MissionFileError, read_mission, write_mission
 from sitl.compiled import version_line
 
@@ -182,7 +172,7 @@ def sysid_arg(text: str) -> int:
 def open_vehicle(args: argparse.Namespace) -> Vehicle:
     """Connect as `--connect` / `--sysid` / `--timeout` say (NoHeartbeat when no vehicle, or
     not the one asked for, answers) and say on stderr which vehicle it is."""
-    vehicle = connect(args.connect, timeout=args.timeout, sysid=args.sysid)
+    vehicle = connect(args.connect, timeout_s=args.timeout, sysid=args.sysid)
     print(f"gcs: vehicle sysid {vehicle.target_system} on {args.connect}", file=sys.stderr,
           flush=True)
     return vehicle
@@ -312,7 +302,7 @@ def run_watch(args: argparse.Namespace) -> int:
     refreshes = 0
     try:
         while args.count is None or refreshes < args.count:
-            vehicle.pump(args.interval)
+            vehicle.core.run_for(args.interval)
             if args.plain:
                 print(render_watch_plain(vehicle.telemetry), flush=True)
             else:
@@ -354,37 +344,42 @@ def _action(do: Callable[[Vehicle, argparse.Namespace], str]) -> Callable[[argpa
 
 
 def _arm(v: Vehicle, a: argparse.Namespace) -> str:
-    v.arm(force=a.force, retry_for=a.retry_for)
+    if a.retry_for > 0:  # refusals (pre-arm checks not passed yet) retried every second
+        v.action.arm(force=a.force, retry_refused=True,
+                     timeout_s=max(a.retry_for, v.core.answer_timeout_s))
+    else:
+        v.action.arm(force=a.force)
     return "armed"
 
 
 def _disarm(v: Vehicle, a: argparse.Namespace) -> str:
-    v.disarm(force=a.force)
+    v.action.disarm(force=a.force)
     return "disarmed"
 
 
 def _mode(v: Vehicle, a: argparse.Namespace) -> str:
-    v.set_mode(a.name)
+    v.action.set_mode(a.name)
     return f"mode {v.telemetry.mode_name}"
 
 
 def _takeoff(v: Vehicle, a: argparse.Namespace) -> str:
-    v.takeoff(a.altitude, tolerance_m=a.tolerance, within=a.within)
+    v.action.takeoff(a.altitude, tolerance_m=a.tolerance, within=a.within)
     return f"took off: {v.telemetry.relative_alt_m:.2f} m above home"
 
 
 def _land(v: Vehicle, a: argparse.Namespace) -> str:
-    v.land(within=a.within)
+    v.action.land(within=a.within)
     return "landed and disarmed"
 
 
 def _rtl(v: Vehicle, a: argparse.Namespace) -> str:
-    v.rtl()
+    v.action.rtl()
     return "mode RTL"
 
 
 def _goto(v: Vehicle, a: argparse.Namespace) -> str:
-    v.goto(a.lat, a.lon, a.alt, radius_m=a.radius, within=None if a.no_wait else a.within)
+    v.action.goto(a.lat, a.lon, a.alt, radius_m=a.radius,
+                  within=None if a.no_wait else a.within)
     if a.no_wait:
         return "goto accepted"
     t = v.telemetry
@@ -392,14 +387,14 @@ def _goto(v: Vehicle, a: argparse.Namespace) -> str:
 
 
 def _attitude(v: Vehicle, a: argparse.Namespace) -> str:
-    v.attitude(a.roll, a.pitch, a.yaw, a.thrust, a.duration)
+    v.action.attitude(a.roll, a.pitch, a.yaw, a.thrust, a.duration)
     t = v.telemetry
     return (f"attitude held {a.duration:g} s; now roll {t.roll_deg:.1f} pitch "
             f"{t.pitch_deg:.1f} yaw {t.yaw_deg:.1f} deg, {_num(t.relative_alt_m, '.2f')} m")
 
 
 def _fail(v: Vehicle, a: argparse.Namespace) -> str:
-    v.inject_failure(a.unit, a.type, a.instance)
+    v.action.inject_failure(a.unit, a.type, a.instance)
     what = f"{a.unit.upper()}" + (f" {a.instance}" if a.instance else "")
     return f"{what}: failure cleared" if a.type.upper() == "OK" else (
         f"{what}: failure {a.type.upper()} injected")
@@ -496,19 +491,19 @@ def run_param(args: argparse.Namespace) -> int:
     vehicle = open_vehicle(args)
     try:
         if args.param_command == "get":
-            param = vehicle.param_get(args.name)
+            param = vehicle.param.get(args.name)
             print(f"{param.name} {value_text(param)}")
         elif args.param_command == "set":
-            param = vehicle.param_set(args.name, args.value)
+            param = vehicle.param.set(args.name, args.value)
             print(f"{param.name} {value_text(param)}")
         elif args.param_command == "list":
-            params = vehicle.param_list(progress_printer("parameters"))
+            params = vehicle.param.list(progress_printer("parameters"))
             prefix = (args.filter or "").upper()
             for name, param in params.items():
                 if name.upper().startswith(prefix):
                     print(f"{name:<16} {value_text(param)}")
         elif args.param_command == "save":
-            params = vehicle.param_list(progress_printer("parameters"))
+            params = vehicle.param.list(progress_printer("parameters"))
             lines = [f"{name},{value_text(p)}" for name, p in params.items()]
             try:
                 Path(args.file).write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -525,7 +520,7 @@ def run_param(args: argparse.Namespace) -> int:
 def _param_load(vehicle: Vehicle, entries: Sequence[tuple[str, float, int]], source: str
                 ) -> int:
     """Set each parameter of the file whose value differs; report refusals (exit 1)."""
-    params = vehicle.param_list(progress_printer("parameters"))
+    params = vehicle.param.list(progress_printer("parameters"))
     changed = unchanged = 0
     refused: list[str] = []
     for name, value, line in entries:
@@ -537,7 +532,7 @@ def _param_load(vehicle: Vehicle, entries: Sequence[tuple[str, float, int]], sou
             unchanged += 1
             continue
         try:
-            vehicle.param_set(name, value, current.param_type)
+            vehicle.param.set(name, value, current.param_type)
             changed += 1
         except (CommandRefused, ValueError) as error:
             refused.append(f"{source}:{line}: {error}")
@@ -578,17 +573,17 @@ def run_mission(args: argparse.Namespace) -> int:
     vehicle = open_vehicle(args)
     try:
         if args.mission_command == "upload":
-            vehicle.mission_upload(items or [], progress=progress_printer("mission items"))
+            vehicle.mission.upload(items or [], progress=progress_printer("mission items"))
             print(f"uploaded {len(items or [])} items from {args.file}")
         elif args.mission_command == "download":
-            items = vehicle.mission_download(progress=progress_printer("mission items"))
+            items = vehicle.mission.download(progress=progress_printer("mission items"))
             try:
                 kind = write_mission(args.file, items)
             except MissionFileError as error:
                 raise GcsError(str(error)) from None
             print(f"downloaded {len(items)} items to {args.file} ({kind})")
         else:
-            vehicle.mission_clear()
+            vehicle.mission.clear()
             print("mission cleared")
     finally:
         vehicle.close()

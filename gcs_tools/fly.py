@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TextIO
 
-from gcs_tools.connection import DEFAULT_URL, GcsError
+from gcs_tools.client import DEFAULT_URL, GcsError
 from gcs_tools.junit import write_junit
 from gcs_tools.runner import PASS, FlightResult, fly
 from gcs_tools.scenario import Scenario, ScenarioError, load_scenario, with_overrides

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 
 from gcs_tools.cli import common_options, open_vehicle, progress_printer
-from gcs_tools.connection import GcsError
+from gcs_tools.client import GcsError
 
 
 def _log_id(text: str) -> int | str:
@@ -49,7 +49,7 @@ def run_log(args: argparse.Namespace) -> int:
     vehicle = open_vehicle(args)
     try:
         if args.log_command == "list":
-            entries = vehicle.log_list()
+            entries = vehicle.logs.list()
             if not entries:
                 print("no logs")
             for entry in entries:
@@ -57,11 +57,11 @@ def run_log(args: argparse.Namespace) -> int:
         elif args.log_command == "download":
             log_id = args.id
             if log_id == "latest":
-                entries = vehicle.log_list()
+                entries = vehicle.logs.list()
                 if not entries:
                     raise GcsError("no logs on the vehicle")
                 log_id = entries[-1].id
-            data = vehicle.log_download(log_id, progress=progress_printer("log bytes"))
+            data = vehicle.logs.download(log_id, progress=progress_printer("log bytes"))
             path = args.output or f"log_{log_id}.bin"
             try:
                 with open(path, "wb") as handle:
@@ -70,7 +70,7 @@ def run_log(args: argparse.Namespace) -> int:
                 raise GcsError(f"{path}: cannot write: {exc.strerror}") from None
             print(f"downloaded log {log_id}: {len(data)} bytes to {path}")
         else:
-            vehicle.log_erase()
+            vehicle.logs.erase()
             print("logs erased")
     finally:
         vehicle.close()

@@ -4,6 +4,9 @@
         m = sitl_vehicle.mav                      # a pymavlink connection (TCP), heartbeat seen
         m.mav.command_long_send(sitl_vehicle.sysid, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
 
+    def test_guided(sitl_vehicle):
+        sitl_vehicle.client.action.set_mode("GUIDED")   # gcs_tools.client on that connection
+
     @pytest.mark.sitl_vehicle(speedup=5, seed=3, args=["--wind", "3,270"])
     def test_windy(sitl_vehicle): ...
 
@@ -12,7 +15,7 @@ The fixture starts one `sitl` vehicle (physics and firmware processes) on a free
 folder that is also its working directory (so its parameter store, ``params-instance<N>.parm``,
 starts empty and goes with the folder; give paths in ``args`` absolute), waits for its READY
 line and its first heartbeat, and yields a ``SitlVehicle``: the instance, system id, connection
-URLs and the pymavlink connection. Afterwards it closes the
+URLs, the pymavlink connection and the gcs_tools.client Vehicle on it. Afterwards it closes the
 connection and stops the vehicle (SIGTERM, then SIGKILL after 10 s). When the test failed the
 log folder (``truth.csv``, ``flight.tlog``, ``sitl.out``) is kept and its path is reported;
 otherwise it is removed. Marker keywords: ``speedup`` (default 1, or "max"), ``seed``
@@ -50,6 +53,8 @@ class SitlVehicle:
         tcp_url: ``tcp:127.0.0.1:<5760 + 10 N>`` (any number of clients).
         udp_url: ``udpin:127.0.0.1:<14540 + N>``, where the vehicle sends (one listener).
         mav: an open pymavlink connection on tcp_url (source system 255, component 190).
+        client: a gcs_tools.client.Vehicle on that connection (wall time; the vehicle's
+            heartbeat seen).
         log_dir: the vehicle's --log folder.
         process: the `sitl` launcher process.
     """
@@ -61,6 +66,7 @@ class SitlVehicle:
     log_dir: Path
     process: subprocess.Popen
     mav: Any = field(default=None, repr=False)
+    client: Any = field(default=None, repr=False)
 
 
 def _free(instance: int) -> bool:
@@ -124,13 +130,14 @@ def start_vehicle(log_dir: Path, speedup: float | str = 1, seed: int = 0,
     vehicle = SitlVehicle(instance, 1 + instance, f"tcp:127.0.0.1:{5760 + 10 * instance}",
                           f"udpin:127.0.0.1:{14540 + instance}", log_dir, process)
     try:
-        from gcs_tools.connection import GCS_COMPONENT_ID, GCS_SYSTEM_ID, mavutil
+        from gcs_tools.client import NoHeartbeat, connect
 
-        vehicle.mav = mavutil.mavlink_connection(vehicle.tcp_url, source_system=GCS_SYSTEM_ID,
-                                                 source_component=GCS_COMPONENT_ID,
-                                                 autoreconnect=False)
-        if vehicle.mav.wait_heartbeat(timeout=ready_timeout) is None:
-            raise RuntimeError(f"no heartbeat on {vehicle.tcp_url} within {ready_timeout:g} s")
+        try:
+            vehicle.client = connect(vehicle.tcp_url, timeout_s=ready_timeout,
+                                     sysid=vehicle.sysid)
+        except NoHeartbeat as exc:
+            raise RuntimeError(str(exc)) from None
+        vehicle.mav = vehicle.client.core.transport.master
     except BaseException:
         stop_vehicle(vehicle)
         raise
@@ -139,9 +146,9 @@ def start_vehicle(log_dir: Path, speedup: float | str = 1, seed: int = 0,
 
 def stop_vehicle(vehicle: SitlVehicle) -> None:
     """Close the connection and stop the vehicle's processes."""
-    if vehicle.mav is not None:
-        vehicle.mav.close()
-        vehicle.mav = None
+    if vehicle.client is not None:
+        vehicle.client.close()
+        vehicle.client = vehicle.mav = None
     _stop(vehicle.process)
 
 

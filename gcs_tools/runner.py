@@ -15,6 +15,10 @@ Two vehicles:
   (the time_boot_ms of its messages); not deterministic, since the wall clock decides when a
   command arrives.
 
+Either is the transport of the runner's one gcs_tools.client.Vehicle, with the vehicle's
+clock as the client's: commands, parameters and the mission upload are the client's, the
+runner only says what a step sends and how its outcome reads.
+
 Times in this module are simulated seconds of the vehicle; units SI, angles in degrees.
 """
 
@@ -27,21 +31,20 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol, TextIO
 
-from gcs_tools.connection import (
-    FAILURE_TYPES,
-    FAILURE_UNITS,
+from gcs_tools.client import Vehicle
+from gcs_tools.client.core import (
     GCS_COMPONENT_ID,
     GCS_SYSTEM_ID,
-    LANDED_STATES,
+    CommandRefused,
+    Core,
+    DeadlinePassed,
     GcsError,
-    Telemetry,
-    distance_m,
-    euler_to_quaternion,
-    mavlink,
-    mission_result_name,
-    result_name,
+    MavutilTransport,
+    VehicleSilent,
+    VehicleTimeout,
 )
-from gcs_tools.missionfiles import GLOBAL_FRAMES, MissionItem
+from gcs_tools.client.dialect import mavlink
+from gcs_tools.client.telemetry import LANDED_STATES, Telemetry
 from gcs_tools.scenario import (
     SYSTEM_STATUS_NAMES,
     ArmStep,
@@ -64,6 +67,7 @@ from gcs_tools.scenario import (
     VehicleSpec,
     WaitStep,
 )
+from sitl.geodesy import distance_m
 
 if TYPE_CHECKING:
     from sitl.simulation import InProcessSim
@@ -71,11 +75,14 @@ if TYPE_CHECKING:
 RETRY_S = 1.0
 """A command without an ACCEPTED answer is sent again after this long [s]."""
 
-HEARTBEAT_PERIOD_S = 1.0
-"""The runner's GCS heartbeat period [s] (MAV_TYPE_GCS, system 255)."""
+SETTLE_S = 0.1
+"""After a refusal, the runner receives this long for the STATUSTEXT that explains it [s]."""
 
 CONNECT_TIMEOUT_S = 5.0
 """How long the runner waits for the vehicle's first heartbeat [s]."""
+
+CONNECTED_HEARTBEAT_TIMEOUT_S = 10.0
+"""How long ``fly(connect=URL)`` waits for a running vehicle's heartbeat [s, wall]."""
 
 #: The streams the runner asks for at the start (message id -> interval [us]): the fields of
 #: the checks at a useful resolution, at a cost the firmware does not notice.
@@ -91,48 +98,7 @@ STREAM_INTERVALS_US: dict[int, int] = {
 PASS, FAIL, ERROR, SKIPPED = "pass", "fail", "error", "skipped"
 
 
-# --- telemetry ---------------------------------------------------------------------------
-
-
-class FlightTelemetry(Telemetry):
-    """gcs_tools.connection.Telemetry plus the body rates [deg/s] and MISSION_CURRENT.seq,
-    and ``value(field)``: a scenario field's current value (None until its message came)."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.rates_dps: tuple[float, float, float] | None = None
-        self.mission_seq: int | None = None
-
-    def _on_ATTITUDE(self, msg, now: float) -> None:
-        super()._on_ATTITUDE(msg, now)
-        self.rates_dps = (math.degrees(msg.rollspeed), math.degrees(msg.pitchspeed),
-                          math.degrees(msg.yawspeed))
-
-    def _on_MISSION_CURRENT(self, msg, now: float) -> None:
-        self.mission_seq = msg.seq
-
-    def value(self, name: str) -> float | bool | str | None:
-        """The current value of scenario field ``name`` (gcs_tools.scenario.FIELDS)."""
-        if name == "distance_to_home":
-            if self.home is None or self.lat_deg is None or self.lon_deg is None:
-                return None
-            return distance_m(self.home[0], self.home[1], self.lat_deg, self.lon_deg)
-        if name in ("rollspeed", "pitchspeed", "yawspeed"):
-            if self.rates_dps is None:
-                return None
-            return self.rates_dps[("rollspeed", "pitchspeed", "yawspeed").index(name)]
-        if name == "landed":
-            return None if self.landed_state is None else self.landed_state == 1
-        if name == "landed_state":
-            return None if self.landed_state is None else LANDED_STATES.get(
-                self.landed_state, str(self.landed_state))
-        if name == "mode":
-            return self.mode_name
-        if name == "system_status":
-            return None if self.system_status is None else SYSTEM_STATUS_NAMES.get(
-                self.system_status, str(self.system_status))
-        attribute = _TELEMETRY_ATTRIBUTES[name]
-        return getattr(self, attribute)
+# --- telemetry fields ----------------------------------------------------------------------
 
 
 _TELEMETRY_ATTRIBUTES = {
@@ -143,20 +109,45 @@ _TELEMETRY_ATTRIBUTES = {
     "satellites": "satellites", "gps_fix": "gps_fix", "mission_seq": "mission_seq",
     "armed": "armed",
 }
+_RATE_FIELDS = ("rollspeed", "pitchspeed", "yawspeed")
+
+
+def field_value(telemetry: Telemetry, name: str) -> float | bool | str | None:
+    """The current value of scenario field ``name`` (gcs_tools.scenario.FIELDS); None until
+    the message that carries it came."""
+    t = telemetry
+    if name == "distance_to_home":
+        if t.home is None or t.lat_deg is None or t.lon_deg is None:
+            return None
+        return distance_m(t.home[0], t.home[1], t.lat_deg, t.lon_deg)
+    if name in _RATE_FIELDS:
+        return None if t.rates_dps is None else t.rates_dps[_RATE_FIELDS.index(name)]
+    if name == "landed":
+        return None if t.landed_state is None else t.landed_state == 1
+    if name == "landed_state":
+        return None if t.landed_state is None else LANDED_STATES.get(
+            t.landed_state, str(t.landed_state))
+    if name == "mode":
+        return t.mode_name
+    if name == "system_status":
+        return None if t.system_status is None else SYSTEM_STATUS_NAMES.get(
+            t.system_status, str(t.system_status))
+    return getattr(t, _TELEMETRY_ATTRIBUTES[name])
 
 
 # --- vehicles ----------------------------------------------------------------------------
 
 
 class FlightVehicle(Protocol):
-    """What the runner flies: a MAVLink packer to it, its clock, and one tick at a time."""
+    """What the runner flies: a gcs_tools.client.core.Transport (``mav``, ``receive``,
+    ``close``) with its clock ``now_s`` [s] and the world events of ``disturb``."""
 
     mav: object  # a pymavlink MAVLink whose *_send methods reach the vehicle
 
     @property
     def now_s(self) -> float: ...
 
-    def advance(self) -> list: ...
+    def receive(self, max_wait_s: float) -> list: ...
 
     def disturb(self, step: DisturbStep) -> None: ...
 
@@ -304,8 +295,9 @@ class InProcessVehicle:
     def now_s(self) -> float:
         return self.sim.t_us / 1e6
 
-    def advance(self) -> list:
-        """One lockstep exchange; the messages the vehicle sent during it."""
+    def receive(self, max_wait_s: float = 0.0) -> list:
+        """One lockstep exchange (whatever ``max_wait_s``: waiting is stepping); the messages
+        the vehicle sent during it."""
         sim = self.sim
         sim.loop.exchange()
         t_us = sim.t_us
@@ -345,48 +337,34 @@ class InProcessVehicle:
 
 class ConnectedVehicle:
     """A vehicle already running, reached by a pymavlink URL (``tcp:127.0.0.1:5760``,
-    ``udpin:127.0.0.1:14550`` ...). Its clock is the newest time_boot_ms it sent; with
-    ``log_dir`` the messages received are logged to ``flight.tlog`` (wall-clock stamps).
-
-    Raises GcsError when no heartbeat comes within ``timeout_s`` [s, wall].
+    ``udpin:127.0.0.1:14550`` ...). Its clock ``now_s`` is the newest time_boot_ms [s] of
+    system ``sysid`` (every system's until it is set); with ``log_dir`` the messages
+    received are logged to ``flight.tlog`` (wall-clock stamps). A silence of SILENCE_S
+    [s, wall] raises VehicleSilent.
     """
 
-    SILENCE_S = 5.0  #: no message for this long [s, wall] ends the flight
+    SILENCE_S = 5.0
+    POLL_S = 0.005  #: the longest one receive waits [s, wall]
 
-    def __init__(self, url: str, log_dir: str | Path | None = None,
-                 timeout_s: float = 10.0) -> None:
-        from gcs_tools.connection import connect
-
-        self._vehicle = connect(url, timeout=timeout_s)
-        self.master = self._vehicle.master
-        self.mav = self.master.mav
-        self.target = self._vehicle.target_system
+    def __init__(self, url: str, log_dir: str | Path | None = None) -> None:
+        self.transport = MavutilTransport.open(url, silence_s=self.SILENCE_S)
+        self.mav = self.transport.mav
+        self.sysid: int | None = None
         if log_dir is not None:
             Path(log_dir).mkdir(parents=True, exist_ok=True)
-            self.master.setup_logfile(str(Path(log_dir) / "flight.tlog"), mode="wb")
+            self.transport.master.setup_logfile(str(Path(log_dir) / "flight.tlog"), mode="wb")
         self._now_s = 0.0
-        self._last_heard = time.monotonic()
 
     @property
     def now_s(self) -> float:
         return self._now_s
 
-    def advance(self) -> list:
-        """The messages that came within about 5 ms of wall time."""
-        messages = []
-        msg = self.master.recv_match(blocking=True, timeout=0.005)
-        while msg is not None:
-            if msg.get_type() != "BAD_DATA" and msg.get_srcSystem() == self.target:
-                messages.append(msg)
-                boot_ms = getattr(msg, "time_boot_ms", None)
-                if boot_ms is not None:
-                    self._now_s = max(self._now_s, boot_ms / 1000.0)
-            msg = self.master.recv_match(blocking=False)
-        wall = time.monotonic()
-        if messages:
-            self._last_heard = wall
-        elif wall - self._last_heard > self.SILENCE_S:
-            raise GcsError(f"the vehicle has been silent for {self.SILENCE_S:g} s")
+    def receive(self, max_wait_s: float) -> list:
+        messages = self.transport.receive(min(max_wait_s, self.POLL_S))
+        for msg in messages:
+            boot_ms = getattr(msg, "time_boot_ms", None)
+            if boot_ms is not None and self.sysid in (None, msg.get_srcSystem()):
+                self._now_s = max(self._now_s, boot_ms / 1000.0)
         return messages
 
     def disturb(self, step: DisturbStep) -> None:
@@ -394,9 +372,7 @@ class ConnectedVehicle:
                             f"itself, not --connect")
 
     def close(self) -> None:
-        if self.master.logfile is not None:
-            self.master.logfile.close()
-        self.master.close()
+        self.transport.close()
 
 
 # --- results -----------------------------------------------------------------------------
@@ -447,10 +423,6 @@ class _StepFailed(Exception):
     """A command step that could not be done (its message says why)."""
 
 
-class _ScenarioTimeout(Exception):
-    """The scenario's overall time limit passed."""
-
-
 # --- the runner --------------------------------------------------------------------------
 
 
@@ -465,84 +437,40 @@ def _fmt(value: object) -> str:
 class FlightRunner:
     """Fly ``scenario`` against ``vehicle``; ``run()`` returns the FlightResult.
 
-    ``progress``: where a line per finished step goes (None: nowhere).
+    The runner talks to the vehicle through one gcs_tools.client.Vehicle (``client``) on the
+    vehicle as transport, in the vehicle's time. ``progress``: where a line per finished
+    step goes (None: nowhere).
     """
 
     def __init__(self, scenario: Scenario, vehicle: FlightVehicle,
                  progress: TextIO | None = None) -> None:
         self.scenario = scenario
         self.vehicle = vehicle
-        self.telemetry = FlightTelemetry()
-        self.target: int | None = None
+        self.client = Vehicle(Core(vehicle, lambda: vehicle.now_s, retry_s=RETRY_S,
+                                   settle_s=SETTLE_S))
+        self.core = self.client.core
+        self.telemetry = self.client.telemetry
         self._progress = progress
-        self._heartbeat_on = True
-        self._next_heartbeat_s = 0.0
-        self._received: list = []
-        self._deadline_s = math.inf
-
-    # -- time ----------------------------------------------------------------------------
 
     @property
     def now_s(self) -> float:
         return self.vehicle.now_s
-
-    def _tick(self) -> None:
-        """Send the heartbeat when due, advance the vehicle one tick, take its messages."""
-        now = self.vehicle.now_s
-        if self._heartbeat_on and now >= self._next_heartbeat_s:
-            self.vehicle.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
-                                            0, 0, mavlink.MAV_STATE_ACTIVE)
-            self._next_heartbeat_s = now + HEARTBEAT_PERIOD_S
-        messages = self.vehicle.advance()
-        now = self.vehicle.now_s
-        received = []
-        for msg in messages:
-            if self.target is None:
-                if (msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == 1
-                        and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID):
-                    self.target = msg.get_srcSystem()
-                else:
-                    continue
-            if msg.get_srcSystem() == self.target and msg.get_srcComponent() == 1:
-                self.telemetry.update(msg, now)
-                received.append(msg)
-        self._received = received
-        if now > self._deadline_s:
-            raise _ScenarioTimeout()
-
-    def _wait_for(self, predicate: Callable[[object], bool], seconds: float):
-        """Tick until a message of the vehicle matches (returned) or ``seconds`` pass (None).
-        Only messages of the ticks after the call count: an answer to something sent just
-        before cannot have come earlier."""
-        end = self.now_s + seconds
-        while self.now_s < end - 1e-9:
-            self._tick()
-            for msg in self._received:
-                if predicate(msg):
-                    return msg
-        return None
-
-    def _run_for(self, seconds: float) -> None:
-        end = self.now_s + seconds
-        while self.now_s < end - 1e-9:
-            self._tick()
 
     # -- the flight ----------------------------------------------------------------------
 
     def run(self) -> FlightResult:
         wall0 = time.monotonic()
         start_s = self.now_s
-        self._deadline_s = start_s + self.scenario.timeout_s
+        self.core.deadline_s = start_s + self.scenario.timeout_s
         results: list[StepResult] = []
-        steps = list(self.scenario.steps)
         stopped: str | None = None
         try:
             self._connect()
+        except DeadlinePassed:
+            stopped = "not started: scenario timeout"
         except (_StepFailed, GcsError) as exc:
             stopped = f"not started: {exc}"
-        except _ScenarioTimeout:
-            stopped = "not started: scenario timeout"
-        for step in steps:
+        for step in self.scenario.steps:
             if stopped is not None:
                 results.append(StepResult(step, SKIPPED, self.now_s, self.now_s, stopped))
                 continue
@@ -550,16 +478,16 @@ class FlightRunner:
             measured: float | bool | str | None = None
             try:
                 outcome, message, measured = self._do(step)
-            except _StepFailed as exc:
-                outcome, message = ERROR, str(exc)
-                stopped = f"skipped after step {step.index} failed"
-            except _ScenarioTimeout:
+            except DeadlinePassed:
                 outcome = ERROR
                 message = f"scenario timeout: {self.scenario.timeout_s:g} s reached"
                 stopped = "skipped after the scenario timeout"
-            except GcsError as exc:
+            except VehicleSilent as exc:
                 outcome, message = ERROR, str(exc)
                 stopped = f"skipped: {exc}"
+            except (_StepFailed, GcsError) as exc:
+                outcome, message = ERROR, str(exc)
+                stopped = f"skipped after step {step.index} failed"
             result = StepResult(step, outcome, t0, self.now_s, message, measured)
             results.append(result)
             if self._progress is not None:
@@ -570,31 +498,31 @@ class FlightRunner:
 
     def _connect(self) -> None:
         """Wait for the vehicle's heartbeat, then ask for the streams the checks read."""
-        end = self.now_s + CONNECT_TIMEOUT_S
-        while self.target is None:
-            if self.now_s >= end:
-                raise _StepFailed(f"no heartbeat from the vehicle within {CONNECT_TIMEOUT_S:g} s")
-            self._tick()
+        self.core.connect(CONNECT_TIMEOUT_S)
         for message_id, interval_us in STREAM_INTERVALS_US.items():
-            self._command(f"SET_MESSAGE_INTERVAL {message_id}",
-                          mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (message_id, interval_us),
-                          CONNECT_TIMEOUT_S)
+            self._command(f"SET_MESSAGE_INTERVAL {message_id}", CONNECT_TIMEOUT_S,
+                          lambda t, m=message_id, i=interval_us:
+                          self.client.action.set_message_interval(m, i, timeout_s=t,
+                                                                  retry_refused=True))
 
     def _do(self, step: Step) -> tuple[str, str, float | bool | str | None]:
         """Run one step: (outcome, message, the measured value of a check or None)."""
         if isinstance(step, ExpectStep):
             return self._expect(step)
         if isinstance(step, WaitStep):
-            self._run_for(step.seconds)
+            self.core.run_for(step.seconds)
             return PASS, "", None
         if isinstance(step, AttitudeStep):
-            return (*self._attitude(step), None)
+            sends = self.client.action.attitude(
+                step.roll_deg, step.pitch_deg, step.yaw_deg, step.thrust, step.seconds,
+                rate_hz=AttitudeStep.RATE_HZ, check_mode=False)
+            return PASS, f"{sends} SET_ATTITUDE_TARGET at {AttitudeStep.RATE_HZ:g} Hz", None
         if isinstance(step, DisturbStep):
             self.vehicle.disturb(step)
             return PASS, f"started at t = {self.now_s:.3f} s", None
         if isinstance(step, HeartbeatStep):
-            self._heartbeat_on = step.on
-            self._next_heartbeat_s = self.now_s
+            self.core.heartbeat_on = step.on
+            self.core.send_heartbeat_now()
             return PASS, "", None
         if isinstance(step, CommandStep):
             return PASS, self._command_step(step), None
@@ -602,66 +530,56 @@ class FlightRunner:
 
     # -- commands ------------------------------------------------------------------------
 
-    def _command(self, what: str, command: int, params: tuple[float, ...], timeout_s: float,
-                 frame: int | None = None) -> str:
-        """Send a command (COMMAND_INT in ``frame`` when given: params 5, 6 are lat, lon
-        [deg]) every RETRY_S until it is ACCEPTED; _StepFailed after ``timeout_s``."""
-        p = [float(v) for v in params] + [0.0] * (7 - len(params))
+    def _command(self, what: str, timeout_s: float, send: Callable[[float], None]) -> str:
+        """``send(timeout_s)``: a command of gcs_tools.client.action sent until the vehicle
+        accepts it; _StepFailed naming the last refusal and the vehicle's reasons."""
         start = self.now_s
-        end = start + timeout_s
-        last = "no COMMAND_ACK"
-        while True:
-            if frame is None:
-                self.vehicle.mav.command_long_send(self.target, 1, command, 0, *p)
-            else:
-                self.vehicle.mav.command_int_send(
-                    self.target, 1, frame, command, 0, 0, p[0], p[1], p[2], p[3],
-                    round(p[4] * 1e7), round(p[5] * 1e7), p[6])
-            sent = self.now_s
-            ack = self._wait_for(
-                lambda m: m.get_type() == "COMMAND_ACK" and m.command == command
-                and m.result != mavlink.MAV_RESULT_IN_PROGRESS,
-                min(RETRY_S, max(0.0, end - self.now_s)))
-            if ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED:
-                return f"accepted at t = {self.now_s:.3f} s"
-            if ack is not None:
-                last = result_name(ack.result)
-            if self.now_s >= end:
-                self._run_for(0.1)  # the STATUSTEXT that explains a refusal follows the ACK
-                texts = self.telemetry.texts_since(start)
-                reason = f" ({'; '.join(texts[-3:])})" if texts else ""
-                raise _StepFailed(f"{what}: {last} after {timeout_s:g} s{reason}")
-            self._run_for(max(0.0, sent + RETRY_S - self.now_s))
+        try:
+            send(timeout_s)
+        except CommandRefused as exc:
+            last, texts = exc.result, list(exc.texts)
+        except VehicleTimeout:
+            last, texts = "no COMMAND_ACK", self.telemetry.texts_since(start)
+        else:
+            return f"accepted at t = {self.now_s:.3f} s"
+        reason = f" ({'; '.join(texts[-3:])})" if texts else ""
+        raise _StepFailed(f"{what}: {last} after {timeout_s:g} s{reason}")
 
     def _command_step(self, step: CommandStep) -> str:
         t = step.timeout_s
+        action = self.client.action
         if isinstance(step, ModeStep):
-            return self._command(f"mode {step.mode}", mavlink.MAV_CMD_DO_SET_MODE,
-                                 (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, step.number), t)
+            return self._command(f"mode {step.mode}", t, lambda t: action.set_mode(
+                step.number, timeout_s=t, wait=False, retry_refused=True))
         if isinstance(step, ArmStep):
-            return self._command("arm" if step.arm else "disarm",
-                                 mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1 if step.arm else 0,), t)
+            if step.arm:
+                return self._command("arm", t, lambda t: action.arm(
+                    timeout_s=t, wait=False, retry_refused=True))
+            return self._command("disarm", t, lambda t: action.disarm(
+                timeout_s=t, wait=False, retry_refused=True))
         if isinstance(step, TakeoffStep):
-            return self._command(f"takeoff to {step.alt_m:g} m", mavlink.MAV_CMD_NAV_TAKEOFF,
-                                 (0, 0, 0, math.nan, 0, 0, step.alt_m), t)
+            return self._command(f"takeoff to {step.alt_m:g} m", t, lambda t: action.takeoff(
+                step.alt_m, within=None, timeout_s=t, retry_refused=True))
         if isinstance(step, LandStep):
-            return self._command("land", mavlink.MAV_CMD_NAV_LAND, (0, 0, 0, math.nan), t)
+            return self._command("land", t, lambda t: action.land(
+                within=None, timeout_s=t, retry_refused=True))
         if isinstance(step, RtlStep):
-            return self._command("RTL", mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, (), t)
+            return self._command("RTL", t, lambda t: action.rtl(
+                timeout_s=t, wait=False, retry_refused=True))
         if isinstance(step, GotoStep):
             lat, lon = self._goto_point(step)
-            return self._command(
-                f"goto {lat:.7f} {lon:.7f} {step.alt_m:g} m", mavlink.MAV_CMD_DO_REPOSITION,
-                (-1, mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, math.nan, lat, lon,
-                 step.alt_m), t, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+            return self._command(f"goto {lat:.7f} {lon:.7f} {step.alt_m:g} m", t,
+                                 lambda t: action.goto(lat, lon, step.alt_m, within=None,
+                                                       timeout_s=t, retry_refused=True))
         if isinstance(step, ParamStep):
             return "; ".join(self._param_set(name, value, t) for name, value in step.values)
         if isinstance(step, FailStep):
             return self._command(
-                f"fail {step.unit} {step.failure_type}", mavlink.MAV_CMD_INJECT_FAILURE,
-                (FAILURE_UNITS[step.unit], FAILURE_TYPES[step.failure_type], step.instance), t)
+                f"fail {step.unit} {step.failure_type}", t, lambda t: action.inject_failure(
+                    step.unit, step.failure_type, step.instance, timeout_s=t, retry_refused=True))
         if isinstance(step, MissionStep):
-            return self._mission_upload(step)
+            self.client.mission.upload(step.items, timeout_s=t)
+            return f"{len(step.items)} items uploaded ({step.path.name})"
         raise ScenarioError(f"step {step.index}: no way to run {type(step).__name__}")
 
     def _goto_point(self, step: GotoStep) -> tuple[float, float]:
@@ -670,7 +588,7 @@ class FlightRunner:
         from sitl.geodesy import Home, nwu_to_geodetic
 
         if self.telemetry.home is None:
-            self._wait_for(lambda m: m.get_type() == "HOME_POSITION", step.timeout_s)
+            self.core.wait_for(lambda m: m.get_type() == "HOME_POSITION", step.timeout_s)
         if self.telemetry.home is None:
             raise _StepFailed(f"goto: no HOME_POSITION within {step.timeout_s:g} s")
         lat0, lon0, alt0 = self.telemetry.home
@@ -678,91 +596,17 @@ class FlightRunner:
         return lat, lon
 
     def _param_set(self, name: str, value: float, timeout_s: float) -> str:
-        def echo(m) -> bool:
-            if m.get_type() != "PARAM_VALUE":
-                return False
-            pid = m.param_id if isinstance(m.param_id, str) else m.param_id.decode()
-            return pid.rstrip("\0") == name
+        try:
+            answer = self.client.param.set(name, value, timeout_s=timeout_s)
+        except CommandRefused as exc:
+            reason = f" ({'; '.join(exc.texts[-2:])})" if exc.texts else ""
+            raise _StepFailed(f"param {name} = {value:g} refused, {exc.result}{reason}"
+                              ) from None
+        except (VehicleTimeout, ValueError) as exc:
+            raise _StepFailed(f"param {name}: {exc}") from None
+        return f"{name} = {answer.value:g}"
 
-        start = self.now_s
-        end = start + timeout_s
-        current = None
-        while current is None and self.now_s < end:
-            self.vehicle.mav.param_request_read_send(self.target, 1, name.encode(), -1)
-            current = self._wait_for(echo, min(RETRY_S, end - self.now_s))
-        if current is None:
-            raise _StepFailed(f"param {name}: no such parameter on the vehicle (no PARAM_VALUE "
-                              f"within {timeout_s:g} s)")
-        answer = None
-        while answer is None and self.now_s < end:
-            self.vehicle.mav.param_set_send(self.target, 1, name.encode(), value,
-                                            current.param_type)
-            answer = self._wait_for(echo, min(RETRY_S, end - self.now_s))
-        if answer is None:
-            raise _StepFailed(f"param {name}: no PARAM_VALUE echo within {timeout_s:g} s")
-        if not math.isclose(answer.param_value, value, rel_tol=1e-6, abs_tol=1e-6):
-            self._run_for(0.1)
-            texts = self.telemetry.texts_since(start)
-            raise _StepFailed(f"param {name} = {value:g} refused, kept {answer.param_value:g}"
-                              + (f" ({'; '.join(texts[-2:])})" if texts else ""))
-        return f"{name} = {answer.param_value:g}"
-
-    def _mission_upload(self, step: MissionStep) -> str:
-        items = step.items
-        mav = self.vehicle.mav
-        count = len(items)
-        end = self.now_s + step.timeout_s
-        kinds = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
-        mav.mission_count_send(self.target, 1, count, 0)
-        resend: int | None = None
-        last_seq = -1
-        while True:
-            if self.now_s >= end:
-                raise _StepFailed(f"mission upload stalled after item {last_seq} of {count} "
-                                  f"({step.timeout_s:g} s)")
-            msg = self._wait_for(lambda m: m.get_type() in kinds
-                                 and getattr(m, "mission_type", 0) == 0, RETRY_S)
-            if msg is None:
-                if resend is None:
-                    mav.mission_count_send(self.target, 1, count, 0)
-                else:
-                    self._send_item(resend, items[resend])
-                continue
-            if msg.get_type() == "MISSION_ACK":
-                if msg.type != mavlink.MAV_MISSION_ACCEPTED:
-                    raise _StepFailed(f"mission upload refused at item {last_seq}: "
-                                      f"{mission_result_name(msg.type)}")
-                return f"{count} items uploaded ({step.path.name})"
-            if 0 <= msg.seq < count:
-                self._send_item(msg.seq, items[msg.seq])
-                resend = msg.seq
-                last_seq = max(last_seq, msg.seq)
-
-    def _send_item(self, seq: int, item: MissionItem) -> None:
-        scale = 1e7 if item.frame in GLOBAL_FRAMES else 1e4
-        self.vehicle.mav.mission_item_int_send(
-            self.target, 1, seq, item.frame, item.command, item.current, item.autocontinue,
-            item.param1, item.param2, item.param3, item.param4, round(item.x * scale),
-            round(item.y * scale), item.z, 0)
-
-    # -- setpoints and checks ------------------------------------------------------------
-
-    def _attitude(self, step: AttitudeStep) -> tuple[str, str]:
-        q = euler_to_quaternion(step.roll_deg, step.pitch_deg, step.yaw_deg)
-        ignore_rates = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
-                        | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
-                        | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
-        start = self.now_s
-        period = 1.0 / AttitudeStep.RATE_HZ
-        sends = 0
-        while self.now_s < start + step.seconds - 1e-9:
-            if self.now_s >= start + sends * period - 1e-9:
-                self.vehicle.mav.set_attitude_target_send(
-                    int(self.now_s * 1000) & 0xFFFFFFFF, self.target, 1, ignore_rates, q,
-                    0.0, 0.0, 0.0, step.thrust)
-                sends += 1
-            self._tick()
-        return PASS, f"{sends} SET_ATTITUDE_TARGET at {AttitudeStep.RATE_HZ:g} Hz"
+    # -- checks --------------------------------------------------------------------------
 
     def _expect(self, step: ExpectStep) -> tuple[str, str, float | bool | str | None]:
         def satisfied(value: object) -> bool:
@@ -775,7 +619,7 @@ class FlightRunner:
         want = (f"in [{_fmt(step.between[0])}, {_fmt(step.between[1])}]"
                 if step.between is not None else f"== {_fmt(step.equals)}")
         field = step.field
-        value = self.telemetry.value(field)
+        value = field_value(self.telemetry, field)
         if step.within_s is not None:
             end = self.now_s + step.within_s
             closest = value
@@ -784,8 +628,8 @@ class FlightRunner:
                     return FAIL, (f"{field} not {want} within {step.within_s:g} s: last "
                                   f"{_fmt(value)}" + self._closest_text(step, closest)), \
                         closest if step.between is not None else value
-                self._tick()
-                value = self.telemetry.value(field)
+                self.core.tick()
+                value = field_value(self.telemetry, field)
                 closest = self._closer(step, closest, value)
         if step.hold_s is None:
             if satisfied(value):
@@ -803,8 +647,8 @@ class FlightRunner:
                 low, high = min(low, value), max(high, value)
             if self.now_s >= end - 1e-9:
                 break
-            self._tick()
-            value = self.telemetry.value(field)
+            self.core.tick()
+            value = field_value(self.telemetry, field)
         span = f" (range {_fmt(low)} .. {_fmt(high)})" if low is not None else ""
         worst: float | bool | str | None = value if first_bad is None else first_bad[1]
         if step.between is not None and low is not None and high is not None:
@@ -857,6 +701,9 @@ def fly(scenario: Scenario, connect: str | None = None, log_dir: str | Path | No
                 raise ScenarioError(vehicle_error)
         vehicle = ConnectedVehicle(connect, log_dir)
     try:
-        return FlightRunner(scenario, vehicle, progress).run()
+        runner = FlightRunner(scenario, vehicle, progress)
+        if isinstance(vehicle, ConnectedVehicle):
+            vehicle.sysid = runner.core.connect(CONNECTED_HEARTBEAT_TIMEOUT_S, connect)
+        return runner.run()
     finally:
         vehicle.close()

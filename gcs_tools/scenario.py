@@ -19,7 +19,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from gcs_tools.connection import COPTER_MODES, FAILURE_TYPES, FAILURE_UNITS, LANDED_STATES
+from gcs_tools.client.action import FAILURE_TYPES, FAILURE_UNITS
+from gcs_tools.client.telemetry import COPTER_MODES, LANDED_STATES
 from gcs_tools.missionfiles import MissionFileError, MissionItem, read_mission
 from sitl.geodesy import DEFAULT_HOME, Home
 
@@ -48,8 +49,8 @@ class TelemetryField:
     source: str
 
 
-#: The telemetry fields of ``expect``, all from MAVLink messages (gcs_tools.connection.Telemetry
-#: and gcs_tools.runner.FlightTelemetry). Angles are those of ATTITUDE: FRD w.r.t. NED.
+#: The telemetry fields of ``expect``, all from MAVLink messages (gcs_tools.client.telemetry,
+#: read by gcs_tools.runner.field_value). Angles are those of ATTITUDE: FRD w.r.t. NED.
 FIELDS: dict[str, TelemetryField] = {
     "relative_alt": TelemetryField("number", "m", "GLOBAL_POSITION_INT.relative_alt (above home)"),
     "alt": TelemetryField("number", "m", "GLOBAL_POSITION_INT.alt (MSL)"),

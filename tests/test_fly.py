@@ -217,7 +217,7 @@ class ScriptedVehicle:
         buf = msg.pack(self._vehicle)
         return self._reply.parse_buffer(buf)[0]
 
-    def advance(self) -> list:
+    def receive(self, max_wait_s: float) -> list:
         self._t_ms += 20
         out = []
         for _, data in self.link.receive(0):
@@ -442,7 +442,7 @@ def test_truth_csv_has_the_physics_process_format(tmp_path):
 
     vehicle = InProcessVehicle(parse_scenario(scenario(SHORT)).vehicle, tmp_path)
     for _ in range(10):
-        vehicle.advance()
+        vehicle.receive()
     vehicle.close()
     lines = (tmp_path / "truth.csv").read_text().splitlines()
     assert lines[0] == ",".join(TRUTH_COLUMNS)

@@ -5,7 +5,6 @@ default ports)."""
 from __future__ import annotations
 
 import json
-import math
 import signal
 import socket
 import struct
@@ -19,14 +18,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs_tools.cli import UsageError, float32_text, main, parse_parm
-from gcs_tools.connection import (
-    COPTER_MODES,
-    Telemetry,
-    euler_to_quaternion,
-    mavlink,
-    mode_name,
-    mode_number,
-)
+from gcs_tools.client.dialect import mavlink
+from gcs_tools.client.telemetry import COPTER_MODES, Telemetry, mode_name, mode_number
 from gcs_tools.missionfiles import parse_plan, read_mission
 from gcs_tools.pytest_plugin import free_instance
 
@@ -294,17 +287,6 @@ def test_mission_refusals_and_bad_files(url, tmp_path):
 
 
 # ------------------------------------------------------------------ in-process units
-
-
-@settings(max_examples=100, deadline=None)
-@given(st.floats(-90, 90), st.floats(-89, 89), st.floats(-180, 180))
-def test_euler_to_quaternion_matches_pymavlink(roll, pitch, yaw):
-    from pymavlink.quaternion import QuaternionBase
-
-    q = euler_to_quaternion(roll, pitch, yaw)
-    expected = QuaternionBase([math.radians(roll), math.radians(pitch), math.radians(yaw)]).q
-    assert math.isclose(sum(c * c for c in q), 1.0, abs_tol=1e-12)
-    assert all(math.isclose(a, b, abs_tol=1e-9) for a, b in zip(q, expected))
 
 
 def test_mode_names_and_numbers():

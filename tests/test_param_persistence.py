@@ -209,7 +209,7 @@ def _sitl(cwd: Path, instance: int, *args: str) -> subprocess.Popen:
 
 
 def _connect(instance: int):
-    from gcs_tools.connection import mavutil
+    from gcs_tools.client.dialect import mavutil
 
     m = mavutil.mavlink_connection(f"tcp:127.0.0.1:{5760 + 10 * instance}", source_system=255,
                                    source_component=190, autoreconnect=False)
