@@ -17,11 +17,12 @@ import sys
 from collections.abc import Sequence
 
 from firmware_emul.mavlink.links import parse_out
-from firmware_emul.process import LINKS, FirmwareOptions, run_firmware
+from firmware_emul.process import FirmwareOptions, run_firmware
 from firmware_emul.vehicle.param_storage import store_path
 from firmware_emul.vehicle.params import ParamError
 from sitl import argtypes
 from sitl.compiled import version_line
+from sitl.link.kinds import DEFAULT_LINK, LINK_KINDS, link_help
 
 
 def _out(text: str) -> tuple[str, int]:
@@ -39,8 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--instance", type=argtypes.instance, default=0, help="SITL instance N (ports)")
     p.add_argument("--physics", type=argtypes.address, metavar="HOST:PORT",
                    help="physics link address (default 127.0.0.1:9002 + 10 N)")
-    p.add_argument("--link", choices=LINKS, default="udp",
-                   help="physics link: udp (default) or shm (shared memory, same machine)")
+    p.add_argument("--link", choices=list(LINK_KINDS), default=DEFAULT_LINK, help=link_help())
     p.add_argument("--params", metavar="FILE",
                    help="ArduPilot .parm file applied over the stored parameters at boot")
     p.add_argument("--wipe", action="store_true",

@@ -29,19 +29,12 @@ from firmware_emul.vehicle.param_defs import default_store
 from firmware_emul.vehicle.param_storage import ParamSources, ParamStorage
 from sitl.compiled import build_mode
 from sitl.link.codec import Hello, LinkError, PeerBye, hello_problem
-from sitl.link.shm import ShmFirmwareLink, segment_path
+from sitl.link.ends import FirmwareLink
+from sitl.link.kinds import DEFAULT_LINK, LinkPlace, link_kind
+from sitl.link.session import DEFAULT_SILENCE_TIMEOUT_S, describe_timeout
 from sitl.link.stopping import stop_requests_held
-from sitl.link.udp import (
-    DEFAULT_SILENCE_TIMEOUT_S,
-    Address,
-    UdpFirmwareLink,
-    describe_timeout,
-    link_address,
-)
+from sitl.link.udp import Address
 from sitl.samples import SensorFrame
-
-#: The physics link transports: UDP (any host) or shared memory (the same machine).
-LINKS = ("udp", "shm")
 
 EXIT_OK = 0  #: the physics ended the run (BYE)
 EXIT_CONNECT = 3  #: no physics answered, or the run was refused
@@ -59,8 +52,9 @@ class FirmwareOptions:
     Attributes:
         instance: SITL instance N (default ports are offset by it).
         physics: the physics link address (default 127.0.0.1:9002 + 10 N); UDP only.
-        link: the transport of the physics link: "udp" or "shm" (shared memory,
-            /dev/shm/hornet-link-N: a physics on the same machine, `sitl physics --link shm`).
+        link: the transport of the physics link, a name of sitl.link.kinds.LINK_KINDS:
+            "udp" or "shm" (shared memory, /dev/shm/hornet-link-N: a physics on the same
+            machine, `sitl physics --link shm`).
         params_file: an ArduPilot .parm file, applied over the stored parameters at every
             boot (not stored itself).
         param_store: the instance's persistent parameter store (firmware_emul.vehicle.
@@ -82,7 +76,7 @@ class FirmwareOptions:
 
     instance: int = 0
     physics: Address | None = None
-    link: str = "udp"
+    link: str = DEFAULT_LINK
     params_file: str | None = None
     param_store: Path | None = None
     wipe: bool = False
@@ -137,23 +131,14 @@ def ready_line(sysid: int, links: list) -> str:
     return f"READY sysid={sysid} udp={udp} tcp={tcp or '-'} build={build_mode()}"
 
 
-def make_link(options: FirmwareOptions) -> UdpFirmwareLink | ShmFirmwareLink:
-    """The firmware end of the physics link the options name (ValueError for a bad choice)."""
-    if options.link == "udp":
-        return UdpFirmwareLink(options.physics or link_address(options.instance),
-                               name="firmware-emul")
-    if options.link == "shm":
-        if options.physics is not None:
-            raise ValueError("a physics address (--physics) is for the UDP link, not shm")
-        return ShmFirmwareLink(segment_path(options.instance), name="firmware-emul")
-    raise ValueError(f"link {options.link!r}: choose one of {', '.join(LINKS)}")
-
-
-def physics_name(link: UdpFirmwareLink | ShmFirmwareLink) -> str:
-    """Where the physics is, as messages name it: ``HOST:PORT`` or ``shm PATH``."""
-    if isinstance(link, ShmFirmwareLink):
-        return link.where
-    return f"{link.physics[0]}:{link.physics[1]}"
+def make_link(options: FirmwareOptions) -> FirmwareLink:
+    """The firmware end of the physics link the options name (ValueError for a bad choice,
+    or a physics address on a link that has none)."""
+    try:
+        return link_kind(options.link).firmware(
+            LinkPlace(options.instance, options.physics, name="firmware-emul"))
+    except ValueError as error:
+        raise ValueError(f"--physics: {error}" if options.physics else str(error)) from None
 
 
 CONSOLE_SEVERITY_MAX = 2
@@ -225,7 +210,7 @@ def run_firmware(options: FirmwareOptions, out: TextIO | None = None,
             link.close(reason)
 
 
-def _serve(firmware: Firmware, link: UdpFirmwareLink | ShmFirmwareLink, server: MavlinkServer,
+def _serve(firmware: Firmware, link: FirmwareLink, server: MavlinkServer,
            options: FirmwareOptions, err: TextIO,
            on_frame: Callable[[Firmware, SensorFrame], None] | None) -> int:
     """Answer every sensor frame and serve MAVLink after each one, and every MAVLINK_POLL_S
@@ -255,13 +240,13 @@ def _serve(firmware: Firmware, link: UdpFirmwareLink | ShmFirmwareLink, server: 
                 silent_since = now - MAVLINK_POLL_S
             silence = now - silent_since
             if silence >= options.silence_report_s and not reported:
-                print(f"firmware-emul: physics at {physics_name(link)} silent for "
+                print(f"firmware-emul: physics at {link.physics} silent for "
                       f"{options.silence_report_s} s after frame {answered}; the "
                       f"flight is paused until it answers (link timeout "
                       f"{describe_timeout(timeout)})", file=err)
                 reported = True
             if timeout is not None and silence >= timeout:
-                print(f"firmware-emul: physics at {physics_name(link)} silent for {timeout} s "
+                print(f"firmware-emul: physics at {link.physics} silent for {timeout} s "
                       "(the link timeout); stopping", file=err)
                 return EXIT_PHYSICS_LOST
         server.update(firmware.now_us)

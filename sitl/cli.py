@@ -19,6 +19,7 @@ from collections.abc import Sequence
 
 from sitl import argtypes
 from sitl.compiled import version_line
+from sitl.link.kinds import DEFAULT_LINK, LINK_KINDS, link_help
 from sitl.physics.dynamics import TERMS, VARIANTS, make_model
 from sitl.physics.params import PAPER
 from sitl.physics.replay import (
@@ -183,14 +184,9 @@ def add_world_options(p: argparse.ArgumentParser) -> None:
                    help="the GPS loses its fix for DURATION s from START s (repeatable)")
 
 
-LINKS = ("udp", "shm")  #: the physics link transports
-
-
 def add_link_options(p: argparse.ArgumentParser) -> None:
     """The link options, shared by `sitl` and `sitl physics`."""
-    p.add_argument("--link", choices=LINKS, default="udp",
-                   help="physics <-> firmware link: udp (default; any host) or shm (shared "
-                   "memory /dev/shm/hornet-link-N, both processes on this machine)")
+    p.add_argument("--link", choices=list(LINK_KINDS), default=DEFAULT_LINK, help=link_help())
     p.add_argument("--pipeline", action="store_true",
                    help="pipelined lockstep: the physics integrates the next interval while "
                    "the firmware computes (each motor command acts one exchange, 2 ms, later)")
@@ -244,8 +240,7 @@ def _physics(args: argparse.Namespace) -> int:
     import signal
 
     from sitl.link.codec import LinkError
-    from sitl.link.shm import ShmPhysicsLink, segment_path
-    from sitl.link.udp import UdpPhysicsLink, link_address
+    from sitl.link.kinds import LinkPlace, link_kind
     from sitl.physics.process import run_physics
 
     def interrupt(signum, frame):
@@ -253,22 +248,14 @@ def _physics(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, interrupt)
     config = world_config(args)
-    link: UdpPhysicsLink | ShmPhysicsLink
-    if args.link == "shm":
-        if args.bind is not None:
-            raise UsageError("--bind is an address of the UDP link, not of --link shm")
-        try:
-            link = ShmPhysicsLink(segment_path(args.instance),
-                                  silence_timeout_s=args.link_timeout)
-        except LinkError as exc:
-            raise UsageError(str(exc)) from None
-    else:
-        bind = args.bind or link_address(args.instance)
-        try:
-            link = UdpPhysicsLink(bind, silence_timeout_s=args.link_timeout)
-        except (LinkError, OSError) as exc:
-            raise UsageError(f"{exc}; is another physics on instance {args.instance}? "
-                             "(--instance N or --bind HOST:PORT)") from None
+    place = LinkPlace(args.instance, args.bind, silence_timeout_s=args.link_timeout)
+    try:
+        link = link_kind(args.link).physics(place)
+    except ValueError as exc:
+        raise UsageError(f"--bind: {exc}") from None
+    except (LinkError, OSError) as exc:
+        raise UsageError(f"{exc}; is another physics on instance {args.instance}? "
+                         "(--instance N)") from None
     return run_physics(config, link, args.duration, args.log, args.speedup,
                        instance=args.instance, pipelined=args.pipeline)
 

@@ -28,6 +28,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TextIO
 
+from sitl.link.kinds import DEFAULT_LINK, link_kind
+
 READY_TIMEOUT_S = 60.0
 MAX_INSTANCE = 254
 PR_SET_PDEATHSIG = 1  #: prctl option: the signal a child gets when its parent dies
@@ -57,13 +59,12 @@ class Child:
         return f"exited with status {code}"
 
 
-def instance_ports(instance: int, link: str = "udp") -> list[tuple[str, int]]:
-    """The local ports instance N binds on loopback: its TCP server 5760 + 10 N and, on the
-    UDP link, the physics' link port 9002 + 10 N, as (kind, port) with kind "TCP" or "UDP"."""
-    ports = [("TCP", 5760 + 10 * instance)]
-    if link == "udp":
-        ports.append(("UDP", 9002 + 10 * instance))
-    return ports
+def instance_ports(instance: int, link: str = DEFAULT_LINK) -> list[tuple[str, int]]:
+    """The local ports instance N binds on loopback: its TCP server 5760 + 10 N and the UDP
+    ports of its link (on the UDP link, the physics' port 9002 + 10 N), as (kind, port) with
+    kind "TCP" or "UDP"."""
+    return [("TCP", 5760 + 10 * instance),
+            *(("UDP", port) for port in link_kind(link).udp_ports(instance))]
 
 
 def port_taken(kind: str, port: int, host: str = "127.0.0.1") -> str | None:
@@ -83,7 +84,7 @@ def port_taken(kind: str, port: int, host: str = "127.0.0.1") -> str | None:
     return None
 
 
-def instance_in_use(instance: int, link: str = "udp") -> str | None:
+def instance_in_use(instance: int, link: str = DEFAULT_LINK) -> str | None:
     """What of instance N is taken (``TCP 127.0.0.1:6310: Address already in use``), or None
     when a vehicle can start on it."""
     for kind, port in instance_ports(instance, link):
@@ -93,7 +94,7 @@ def instance_in_use(instance: int, link: str = "udp") -> str | None:
     return None
 
 
-def free_instance(start: int = 0, link: str = "udp") -> int | None:
+def free_instance(start: int = 0, link: str = DEFAULT_LINK) -> int | None:
     """The first instance from ``start`` whose ports are free, or None if none up to 254."""
     for instance in range(start, MAX_INSTANCE + 1):
         if instance_in_use(instance, link) is None:

@@ -295,6 +295,9 @@ def test_hello_problems_are_named() -> None:
 # --- in-process link and speed -------------------------------------------------------------
 
 
+HELLO = codec.Hello(0, 0, 1000, 2000, 52.0, 17.0, 60.0, 0.0, 1)
+
+
 class Echo:
     def __init__(self) -> None:
         self.seen: list[SensorFrame] = []
@@ -307,14 +310,20 @@ class Echo:
 def test_in_process_link_passes_decoded_values_both_ways() -> None:
     echo = Echo()
     link = InProcessLink(echo)
+    assert link.connect(HELLO) == "in-process firmware"
     frame = typical_frame()
     answer = link.handle(frame)
     assert echo.seen == [frame] and echo.seen[0] is not frame
     assert float_bits(answer.motors) == float_bits((math.nan, -0.0, math.inf, 0.5))
-    assert (link.sent, link.received) == (1, 1)
-    hello = codec.Hello(0, 0, 1000, 2500, 52.0, 17.0, 60.0, 0.0, 1)
-    with pytest.raises(codec.LinkError, match="refused the run: exchange period 2500"):
-        link.connect(hello)
+    # HELLO + SENSORS out; CONNECT + HELLO_ACK + ACTUATORS in, all through the codec
+    assert (link.stats.sent, link.stats.received) == (2, 3)
+
+
+def test_in_process_firmware_refuses_a_run_as_a_firmware_process_does() -> None:
+    link = InProcessLink(Echo(), "picky", accept=lambda hello: f"not at {hello.dt_us} us")
+    with pytest.raises(codec.HandshakeRefused,
+                       match="firmware 'picky' at in-process refused the run: not at 1000 us"):
+        link.connect(HELLO)
 
 
 def test_in_process_link_refuses_an_answer_to_another_frame() -> None:
@@ -322,8 +331,11 @@ def test_in_process_link_refuses_an_answer_to_another_frame() -> None:
         def handle(self, frame: SensorFrame) -> ActuatorFrame:
             return ActuatorFrame(frame.frame + 1, (0.0, 0.0, 0.0, 0.0), False)
 
-    with pytest.raises(codec.LinkError, match="answered frame 8 to frame 7"):
-        InProcessLink(Wrong()).handle(typical_frame())
+    link = InProcessLink(Wrong())
+    link.connect(HELLO)
+    with pytest.raises(ValueError, match="answer to frame 8, but the frame waiting for an "
+                                         "answer is 7"):
+        link.handle(typical_frame())
 
 
 def test_typical_frame_encodes_and_decodes_well_under_30_us() -> None:
@@ -348,6 +360,6 @@ def test_the_link_pulls_in_nothing_of_the_physics() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == str(["sitl", "sitl.compiled", "sitl.link", "sitl.link.codec",
-                               "sitl.link.inprocess", "sitl.link.resend", "sitl.link.serving",
-                               "sitl.link.shm", "sitl.link.udp", "sitl.link.waiting",
-                               "sitl.samples"])
+                               "sitl.link.ends", "sitl.link.inprocess", "sitl.link.kinds",
+                               "sitl.link.resend", "sitl.link.session", "sitl.link.shm",
+                               "sitl.link.udp", "sitl.link.waiting", "sitl.samples"])

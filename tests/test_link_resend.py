@@ -19,7 +19,7 @@ from sitl.link.resend import (
     LossReport,
     ResendTimer,
 )
-from tests.test_link_udp import LOOPBACK, CountingFirmware, in_process_trajectory, udp_run
+from tests.link_rig import LOOPBACK, CountingFirmware, in_process_trajectory, udp_run
 
 
 def test_the_timeout_follows_the_round_trips_within_its_bounds() -> None:

@@ -32,11 +32,12 @@ from sitl.link.shm import (
 from sitl.physics.lockstep import Lockstep
 from sitl.physics.process import EXIT_OK, EXIT_PEER_BYE, EXIT_PEER_SILENT, run_physics
 from sitl.physics.world import World
-from tests.test_link_udp import (
+from tests.link_rig import (
     CONFIG,
     HELLO,
     SLACK,
     CountingFirmware,
+    ShmFirmwareThread,
     in_process_trajectory,
     trajectory,
 )
@@ -52,48 +53,6 @@ def seg() -> Iterator[Path]:
     yield path
     for leftover in (path, path.with_name(path.name + ".firmware")):
         leftover.unlink(missing_ok=True)
-
-
-class ShmFirmwareThread:
-    """A ShmFirmwareLink serving a firmware in a thread; errors re-raised by join()."""
-
-    def __init__(self, path: Path, firmware: CountingFirmware, stop_after: int | None = None,
-                 accept=codec.hello_problem, say_bye: bool = True) -> None:
-        self.link = ShmFirmwareLink(path, name="test-firmware", silence_timeout_s=SLACK)
-        self.firmware = firmware
-        self.stop_after = stop_after
-        self.accept = accept
-        self.say_bye = say_bye
-        self.result: str | BaseException | None = None
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        try:
-            self.link.connect(SLACK, self.accept)
-            if self.stop_after is None:
-                self.result = self.link.serve(self.firmware.handle)
-            else:
-                for _ in range(self.stop_after):
-                    frame = self.link.recv_sensors()
-                    assert frame is not None
-                    self.link.send_actuators(self.firmware.handle(frame))
-                self.result = "stopped"
-            if self.say_bye:
-                self.link.close("test firmware done")
-            # else: left open and silent, as a firmware that hangs; join() closes it
-        except BaseException as error:  # noqa: BLE001 - handed to the test thread
-            self.result = error
-            self.link.close()
-
-    def join(self) -> str:
-        self.thread.join(10.0)
-        assert not self.thread.is_alive(), "firmware thread did not stop"
-        self.link.close()
-        if isinstance(self.result, BaseException):
-            raise self.result
-        assert isinstance(self.result, str)
-        return self.result
 
 
 # --- same trajectory -----------------------------------------------------------------------
@@ -174,10 +133,13 @@ def test_a_hello_of_another_version_is_refused_by_the_firmware(seg: Path) -> Non
 
     thread = threading.Thread(target=connect)
     thread.start()
-    got = physics._receive(None)  # the CONNECT (the test plays a physics of version 1)
-    assert got is not None and isinstance(got[1], codec.Connect)
-    physics._send(codec.encode_hello(HELLO, version=1))
-    header, bye = physics._receive(None)  # type: ignore[misc]
+    transport = physics.transport  # the test plays a physics of version 1 on it
+    got = transport.receive(None)
+    assert got is not None and isinstance(codec.decode(got[0]), codec.Connect)
+    transport.send(codec.encode_hello(HELLO, version=1), None)
+    got = transport.receive(None)
+    assert got is not None
+    header, bye = codec.decode_with_header(got[0])
     thread.join(SLACK)
     assert isinstance(result[0], codec.HandshakeRefused)
     assert "speaks link protocol version 2, not 1" in str(result[0])

@@ -19,8 +19,7 @@ from sitl.physics.lockstep import Lockstep
 from sitl.physics.process import run_physics
 from sitl.physics.world import World, WorldConfig
 from sitl.samples import ActuatorFrame, SensorFrame
-from tests.test_link_shm import ShmFirmwareThread
-from tests.test_link_udp import (
+from tests.link_rig import (
     CONFIG,
     HELLO,
     LOOPBACK,
@@ -28,6 +27,8 @@ from tests.test_link_udp import (
     CountingFirmware,
     FirmwareThread,
     LossySocket,
+    ShmFirmwareThread,
+    in_process_trajectory,
     trajectory,
 )
 
@@ -53,14 +54,9 @@ def test_each_command_acts_one_exchange_later_than_in_the_plain_lockstep() -> No
     assert plain.t_us == piped.t_us == 10_000 and piped.exchanges == 5
 
 
-def pipelined_in_process(seconds: float) -> list[tuple[float, ...]]:
-    return trajectory(Lockstep(World(CONFIG), InProcessLink(CountingFirmware()),
-                               pipelined=True), seconds)
-
-
 def test_pipelined_trajectory_is_the_same_in_process_over_udp_and_over_shm(tmp_path) -> None:
-    reference = pipelined_in_process(0.5)
-    plain = trajectory(Lockstep(World(CONFIG), InProcessLink(CountingFirmware())), 0.5)
+    reference = in_process_trajectory(0.5, pipelined=True)
+    plain = in_process_trajectory(0.5)
     assert reference != plain  # the delay is real: the vehicle flies differently
     assert reference[-1][3] > 0.01  # and it flies
 
@@ -105,7 +101,7 @@ def test_pipelined_udp_losses_are_resent_answered_from_the_cache_and_change_noth
     if lost == codec.ACTUATORS:
         assert fw.link.stats.resends >= 1  # the cached answer, not a second handling
     assert firmware.handled == list(range(1, 51))
-    assert rows == pipelined_in_process(0.1)
+    assert rows == in_process_trajectory(0.1, pipelined=True)
 
 
 def test_a_split_link_refuses_a_second_frame_in_flight() -> None:

@@ -1,17 +1,25 @@
-"""The in-process transport: the firmware called directly, no sockets, the same codec.
+"""The in-process transport: the firmware called directly, no sockets, the same protocol.
 
-Every sensor frame is encoded and decoded before the firmware sees it, and every answer is
-encoded and decoded before the physics uses it, exactly as over UDP. The firmware therefore
-receives the very values a UDP peer decodes, and the two transports give bit-identical
-trajectories for the same seed.
+The physics end is a PhysicsLink like any other; its transport hands each message at once to
+a firmware session (``sitl/link/session.py``) in the same process, which decodes it, lets the
+firmware answer a new sensor frame, and puts the answer's bytes where the physics receives
+them. So every frame and every answer crosses the codec, exactly as over UDP or shared memory:
+the firmware receives the very values a peer process decodes, and every transport gives a
+bit-identical trajectory for the same seed. Nothing is lost and nothing waits.
 """
 
 from __future__ import annotations
 
+import time
+from collections import deque
 from typing import Protocol
 
 from sitl.link import codec
+from sitl.link.ends import PhysicsLink, unreported_drop
+from sitl.link.session import FirmwareSession
 from sitl.samples import ActuatorFrame, SensorFrame
+
+WHERE = "in-process"  #: how messages name either end
 
 
 class Firmware(Protocol):
@@ -20,47 +28,76 @@ class Firmware(Protocol):
     def handle(self, frame: SensorFrame) -> ActuatorFrame: ...
 
 
-class InProcessLink:
-    """A Lockstep controller that carries frames to an in-process firmware through the codec.
+class InProcessTransport:
+    """The physics side of a link whose firmware runs in this process.
 
     Args:
         firmware: anything with ``handle(SensorFrame) -> ActuatorFrame``.
         name: how reports name the firmware.
-
-    Counters: ``sent`` (SENSORS encoded), ``received`` (ACTUATORS decoded).
+        accept: the firmware's HELLO check (``codec.hello_problem`` by default).
     """
 
-    def __init__(self, firmware: Firmware, name: str = "in-process firmware") -> None:
+    lossless = True
+    peer: object = None
+    where = WHERE
+
+    def __init__(self, firmware: Firmware, name: str = "in-process firmware",
+                 accept: codec.AcceptRun = codec.hello_problem) -> None:
         self.firmware = firmware
-        self.peer_name = name
-        self.hello: codec.Hello | None = None
-        self.sent = 0
-        self.received = 0
+        self.drop = unreported_drop
+        self._inbox: deque[bytes] = deque()  # what the firmware said, for the physics
+        self.session = FirmwareSession(None, name, self.describe, True)
+        self.session.start(time.monotonic(), None, accept)  # the CONNECT
+        self._take_outbox()
 
-    def connect(self, hello: codec.Hello) -> str:
-        """The handshake: the HELLO round-trips through the codec, is checked as a UDP
-        firmware link checks it (LinkError naming the problem), and is kept in ``hello``.
-        Returns the firmware's name."""
-        decoded = codec.decode_hello(codec.encode_hello(hello))
-        problem = codec.hello_problem(decoded)
-        if problem is not None:
-            raise codec.LinkError(f"{self.peer_name} refused the run: {problem}")
-        self.hello = decoded
-        return self.peer_name
+    def describe(self, source: object) -> str:
+        return WHERE
 
-    def handle(self, frame: SensorFrame) -> ActuatorFrame:
-        """Encode the frame, decode it, let the firmware answer, encode and decode the answer.
+    def _take_outbox(self) -> None:
+        outbox = self.session.outbox
+        self._inbox.extend(data for data, _ in outbox)
+        outbox.clear()
 
-        A firmware answer for another frame raises LinkError (lockstep is broken)."""
-        delivered = codec.decode_sensors(codec.encode_sensors(frame))
-        self.sent += 1
-        answer = codec.decode_actuators(codec.encode_actuators(self.firmware.handle(delivered)))
-        self.received += 1
-        if answer.frame != frame.frame:
-            raise codec.LinkError(
-                f"{self.peer_name} answered frame {answer.frame} to frame {frame.frame}"
-            )
-        return answer
+    def open(self, deadline: float | None) -> bool:
+        return True
 
-    def close(self, reason: str = "") -> None:
-        """Nothing to release in-process (the counterpart of the UDP link's BYE)."""
+    def send(self, data: bytes, destination: object) -> bool:
+        """Hand the message to the firmware; a new sensor frame is answered at once."""
+        session = self.session
+        try:
+            if session.hello is None:
+                session.handshake(data, None, time.monotonic())
+            else:
+                frame = session.sensors(data, None)
+                if frame is not None:
+                    self._inbox.append(session.answer(self.firmware.handle(frame)))
+        except codec.HandshakeRefused:
+            pass  # the refusing HELLO_ACK is in the outbox: the physics end raises
+        except codec.PeerBye:
+            pass  # the physics' BYE: the run is over
+        self._take_outbox()
+        return True
+
+    def receive(self, deadline: float | None) -> tuple[bytes, object] | None:
+        """The firmware's next message (it never waits: the firmware has answered already).
+        LinkError when it has nothing to say, which only a broken protocol would cause."""
+        if not self._inbox:
+            raise codec.LinkError(f"{WHERE} link: the firmware has no message for the physics")
+        return self._inbox.popleft(), None
+
+    def close(self) -> None:
+        """Nothing to release in-process."""
+
+
+class InProcessLink(PhysicsLink):
+    """The physics end of a link to an in-process firmware (a Lockstep controller).
+
+    Args:
+        firmware: anything with ``handle(SensorFrame) -> ActuatorFrame``.
+        name: how reports name the firmware.
+        accept: the firmware's HELLO check (``codec.hello_problem`` by default).
+    """
+
+    def __init__(self, firmware: Firmware, name: str = "in-process firmware",
+                 accept: codec.AcceptRun = codec.hello_problem) -> None:
+        super().__init__(InProcessTransport(firmware, name, accept), silence_timeout_s=None)

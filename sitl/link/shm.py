@@ -5,7 +5,9 @@ both processes, and holds an exclusive ``flock`` on it for as long as it runs; t
 maps the same file. The segment holds two single-slot mailboxes, one each way, and every
 message is the very datagram the UDP transport would send (``sitl/link/codec.py``: header,
 CRC and all), so the firmware decodes the same bytes and a seed gives the same trajectory
-over either transport. The handshake is UDP's: CONNECT -> HELLO -> HELLO_ACK.
+over either transport. The protocol over it is the link ends' (``sitl/link/ends.py``,
+``sitl/link/session.py``), with nothing re-sent: a mailbox loses nothing. There is one peer,
+so a source is always None.
 
 Segment layout (little-endian; ``docs/link-protocol.md`` section 10):
 
@@ -26,12 +28,6 @@ counted in ``dropped["overrun"]``.
 Waiting is spin-then-sleep (sitl/link/waiting.py): poll the mailbox for ``spin_s`` of wall time
 (yielding the core between polls) when the last wait was that short, then sleep in steps
 growing from 20 us to 1 ms, so an idle or paced peer costs little.
-There is no loss, hence no re-send; a peer that is paused pauses the flight; one that dies
-is found by the launcher (its process ended), or by its silence after the link timeout
-(PeerSilent on the physics side after ``silence_timeout_s``, 300 s by default, None never;
-``recv_sensors`` returning None on the firmware side); a silence of more than a second is
-logged once. A BYE ends the run; another protocol version is refused in the handshake with a
-BYE written in that version, as over UDP.
 
 Stale segments: a segment whose file no process holds locked is left over from a run that
 crashed; the physics replaces it with a fresh file (a new inode, so a process still mapping
@@ -49,37 +45,12 @@ import mmap
 import os
 import struct
 import time
-from collections.abc import Callable
 from pathlib import Path
 
-from sitl.link import codec
-from sitl.link.codec import (
-    Bye,
-    Connect,
-    DecodeError,
-    HandshakeRefused,
-    Header,
-    Hello,
-    HelloAck,
-    LinkError,
-    Message,
-    PeerBye,
-    PeerSilent,
-    VersionMismatch,
-)
-from sitl.link.serving import serve_frames
-from sitl.link.udp import (
-    DEFAULT_RETRY_INTERVAL_S,
-    DEFAULT_SILENCE_TIMEOUT_S,
-    LOG_FIRST_PER_KIND,
-    PAUSE_REPORT_S,
-    LinkStats,
-    check_timeout,
-    report_pause,
-    report_resume,
-)
+from sitl.link.codec import HandshakeRefused, LinkError
+from sitl.link.ends import FirmwareLink, PhysicsLink, unreported_drop
+from sitl.link.session import DEFAULT_RETRY_INTERVAL_S, DEFAULT_SILENCE_TIMEOUT_S, check_interval
 from sitl.link.waiting import DEFAULT_SPIN_S, SpinPolicy
-from sitl.samples import ActuatorFrame, SensorFrame
 
 SEGMENT_MAGIC = b"HNSM"
 LAYOUT_VERSION = 1  #: version of the segment layout (not of the message protocol)
@@ -105,15 +76,6 @@ def segment_path(instance: int = 0, directory: str | Path = SHM_DIRECTORY) -> Pa
     if not (isinstance(instance, int) and 0 <= instance <= 6000):
         raise ValueError(f"instance {instance!r} must be an integer in 0..6000")
     return Path(directory) / f"hornet-link-{instance}"
-
-
-def _check_seconds(name: str, value: float, allow_zero: bool = False) -> float:
-    ok = isinstance(value, (int, float)) and value < float("inf")
-    ok = ok and (value >= 0.0 if allow_zero else value > 0.0)
-    if not ok:
-        raise ValueError(f"{name} must be a finite number of seconds "
-                         f"{'>=' if allow_zero else '>'} 0, got {value!r}")
-    return float(value)
 
 
 def _is_locked(fd: int) -> bool:
@@ -230,20 +192,17 @@ class Mailbox:
         return data
 
 
-class _ShmEndpoint:
-    """What both ends share: the mapped segment, the counters, waiting with a deadline
-    (spin, then sleep), and UDP's drop / log / answer-another-version rules."""
+class _ShmTransport:
+    """What both ends share: the mapped segment and waiting on the inbox with a deadline
+    (spin, then sleep)."""
 
-    role = "?"
+    lossless = True
+    peer: object = None
 
-    def __init__(self, path: Path, retry_interval_s: float, silence_timeout_s: float | None,
-                 spin_s: float, log: logging.Logger | None) -> None:
+    def __init__(self, path: Path, spin_s: float) -> None:
         self.path = Path(path)
-        self.retry_interval_s = _check_seconds("retry_interval_s", retry_interval_s)
-        self.silence_timeout_s = check_timeout("silence_timeout_s", silence_timeout_s)
         self.spin = SpinPolicy(spin_s)
-        self.log = log if log is not None else logging.getLogger("sitl.link")
-        self.stats = LinkStats()
+        self.drop = unreported_drop
         self._fd: int | None = None
         self._map: mmap.mmap | None = None
         self._words: memoryview | None = None
@@ -255,6 +214,9 @@ class _ShmEndpoint:
         """The link as reports name it: ``shm /dev/shm/hornet-link-N``."""
         return f"shm {self.path}"
 
+    def describe(self, source: object) -> str:
+        return self.where
+
     def _attach(self, fd: int, inbox_offset: int, outbox_offset: int) -> None:
         self._fd = fd
         self._map = mmap.mmap(fd, SEGMENT_SIZE)
@@ -263,50 +225,30 @@ class _ShmEndpoint:
         self._inbox.attach_reader()
         self._outbox = Mailbox(self._map, self._words, outbox_offset)
 
-    def _send(self, data: bytes) -> None:
-        assert self._outbox is not None
-        self._outbox.send(data)
-        self.stats.sent += 1
+    def send(self, data: bytes, destination: object) -> bool:
+        outbox = self._outbox
+        if outbox is None:
+            raise LinkError(f"{self.where}: a message sent before the segment is mapped")
+        outbox.send(data)
+        return True
 
-    def _drop(self, kind: str, reason: str) -> None:
-        dropped = self.stats.dropped
-        count = dropped[kind] = dropped.get(kind, 0) + 1
-        level = logging.WARNING if count <= LOG_FIRST_PER_KIND else logging.DEBUG
-        self.log.log(level, "%s link: dropped a message on %s: %s (%d %s so far)",
-                     self.role, self.where, reason, count, kind)
-
-    def _take_valid(self) -> tuple[Header, Message] | None:
-        """One new valid message from the inbox, or None. Invalid ones are dropped, counted
-        and logged; one of another version is answered with a BYE in that version."""
+    def _take(self) -> tuple[bytes, object] | None:
+        """One new message from the inbox, or None; overwritten ones are reported dropped."""
         inbox = self._inbox
         assert inbox is not None
-        while True:
-            overruns = inbox.overruns
-            data = inbox.take()
-            if data is None:
-                return None
-            if inbox.overruns != overruns:
-                self._drop("overrun", f"{inbox.overruns - overruns} message(s) overwritten "
-                           "before they were read")
-            try:
-                header, message = codec.decode_with_header(data)
-            except VersionMismatch as error:
-                self._drop(error.kind, str(error))
-                reason = (f"{self.role} speaks link protocol version {codec.PROTOCOL_VERSION}, "
-                          f"not {error.version}")
-                self._send(codec.encode_bye(Bye(reason), error.version))
-                self._refused_version(error.version, reason)
-                continue
-            except DecodeError as error:
-                self._drop(error.kind, str(error))
-                continue
-            self.stats.received += 1
-            return header, message
+        overruns = inbox.overruns
+        data = inbox.take()
+        if data is None:
+            return None
+        if inbox.overruns != overruns:
+            self.drop("overrun", f"{inbox.overruns - overruns} message(s) overwritten before "
+                      "they were read", None)
+        return data, None
 
-    def _receive(self, deadline: float | None) -> tuple[Header, Message] | None:
-        """The next valid message before the monotonic deadline (None: as long as it takes),
-        or None at the deadline: poll for spin_s, then sleep in growing steps."""
-        got = self._take_valid()
+    def receive(self, deadline: float | None) -> tuple[bytes, object] | None:
+        """The next message before the monotonic deadline (None: as long as it takes), or
+        None at the deadline: poll for spin_s, then sleep in growing steps."""
+        got = self._take()
         if got is not None:
             self.spin.waited(0.0)
             return got
@@ -318,7 +260,7 @@ class _ShmEndpoint:
         yield_core = os.sched_yield
         while now < spin_end:
             yield_core()
-            got = self._take_valid()
+            got = self._take()
             if got is not None:
                 self.spin.waited(clock() - started)
                 return got
@@ -331,17 +273,13 @@ class _ShmEndpoint:
                 time.sleep(min(pause, deadline - now))
             else:
                 time.sleep(pause)
-            got = self._take_valid()
+            got = self._take()
             if got is not None:
                 self.spin.waited(clock() - started)
                 return got
             if pause < MAX_SLEEP_S:
                 pause = min(2.0 * pause, MAX_SLEEP_S)
             now = clock()
-
-    def _refused_version(self, version: int, reason: str) -> None:
-        """Hook: a peer of another version was answered with a BYE (the physics waits on
-        for a firmware it can talk to; a firmware raises HandshakeRefused)."""
 
     def _release(self, unlink_path: Path | None) -> None:
         if self._map is not None:
@@ -358,209 +296,42 @@ class _ShmEndpoint:
             self._fd = None
 
 
-class ShmPhysicsLink(_ShmEndpoint):
-    """The physics end: creates (or replaces a stale) segment, waits for a firmware, then is
-    the Lockstep controller (``handle``, or ``send_frame`` + ``receive_answer`` pipelined).
+class ShmPhysicsTransport(_ShmTransport):
+    """The physics side: creates (or replaces a stale) segment and holds its lock.
 
-    Args:
-        path: the segment file; default ``/dev/shm/hornet-link-0`` (see segment_path).
-        retry_interval_s: polling interval while waiting for a CONNECT [s, wall].
-        silence_timeout_s: the link timeout: wall time without the answer to a frame (or the
-            HELLO_ACK) after which the firmware is reported silent [s]; None waits for ever.
-        spin_s: wall time a wait polls before it sleeps [s] (0: sleep at once).
-        log: logger for dropped messages (default ``sitl.link``).
+    Raises LinkError if another live physics holds the segment."""
 
-    Raises LinkError if another live physics holds the segment.
-    """
-
-    role = "physics"
-
-    def __init__(self, path: str | Path | None = None, *,
-                 retry_interval_s: float = DEFAULT_RETRY_INTERVAL_S,
-                 silence_timeout_s: float | None = DEFAULT_SILENCE_TIMEOUT_S,
-                 spin_s: float = DEFAULT_SPIN_S, log: logging.Logger | None = None) -> None:
-        super().__init__(Path(path) if path is not None else segment_path(0),
-                         retry_interval_s, silence_timeout_s, spin_s, log)
+    def __init__(self, path: Path, spin_s: float = DEFAULT_SPIN_S) -> None:
+        super().__init__(path, spin_s)
         fd = _lock_fresh(self.path, "physics", SEGMENT_SIZE)
         self._attach(fd, TO_PHYSICS_OFFSET, TO_FIRMWARE_OFFSET)
         assert self._map is not None
         _SEGMENT_HEAD.pack_into(self._map, 0, SEGMENT_MAGIC, LAYOUT_VERSION, 0,
                                 os.getpid() & 0xFFFFFFFF)
-        self.peer_name = "firmware"
-        self.peer_known = False  # a CONNECT was taken: the peer is told BYE on close
-        self.connected = False
-        self.hello: Hello | None = None
-        self._pending: int | None = None  # the frame sent and not yet answered
-        self._pending_since = 0.0
 
-    def describe_peer(self) -> str:
-        """The firmware as reports name it: ``firmware 'NAME' at shm PATH``."""
-        return f"firmware {self.peer_name!r} at {self.where}"
+    def open(self, deadline: float | None) -> bool:
+        return True
 
-    def connect(self, hello: Hello, timeout_s: float | None = None) -> str:
-        """Wait for a firmware's CONNECT, send it the run parameters, wait for its HELLO_ACK;
-        return its name. A CONNECT of another protocol version is answered with a BYE and
-        waited past.
-
-        Raises PeerSilent when no firmware connects within timeout_s (None: wait as long as
-        it takes) or the connected one does not acknowledge within the silence timeout;
-        HandshakeRefused when it refuses the run; PeerBye when it says bye."""
-        problem = codec.hello_problem(hello)
-        if problem is not None:
-            raise ValueError(f"HELLO cannot describe a run: {problem}")
-        self.hello = hello
-        start = time.monotonic()
-        deadline = None if timeout_s is None else start + timeout_s
-        connecting = False  # a CONNECT was taken: waiting for the HELLO_ACK until ack_deadline
-        ack_deadline: float | None = None
-        while True:
-            got = self._receive(ack_deadline if connecting else deadline)
-            if got is None:
-                if not connecting:
-                    raise PeerSilent(f"no firmware connected to {self.where} within "
-                                     f"{timeout_s} s")
-                raise PeerSilent(f"{self.describe_peer()} silent for "
-                                 f"{self.silence_timeout_s} s during the handshake")
-            _, message = got
-            if isinstance(message, Connect):
-                if not connecting:
-                    self.peer_name = message.name
-                    self.peer_known = connecting = True
-                    if self.silence_timeout_s is not None:
-                        ack_deadline = time.monotonic() + self.silence_timeout_s
-                    self._send(codec.encode_hello(hello))
-                else:
-                    self.stats.late += 1
-            elif not connecting:
-                self._drop("unexpected", f"{type(message).__name__} before a CONNECT")
-            elif isinstance(message, HelloAck):
-                if not message.accepted:
-                    raise HandshakeRefused(f"{self.describe_peer()} refused the run: "
-                                           f"{message.reason}")
-                self.connected = True
-                return self.peer_name
-            elif isinstance(message, Bye):
-                raise PeerBye(f"{self.describe_peer()} said bye: {message.reason}")
-            else:
-                self._drop("unexpected", f"{type(message).__name__} during the handshake")
-
-    def send_frame(self, frame: SensorFrame) -> None:
-        """Send a sensor frame without waiting (the pipelined half of ``handle``); at most one
-        frame may wait for its answer (LinkError otherwise)."""
-        if not self.connected:
-            raise LinkError("physics link: send_frame() before a firmware connected "
-                            "(connect())")
-        if self._pending is not None:
-            raise LinkError(f"physics link: frame {frame.frame} sent while frame "
-                            f"{self._pending} waits for its answer")
-        self._send(codec.encode_sensors(frame))
-        self._pending = frame.frame
-        self._pending_since = time.monotonic()
-
-    def receive_answer(self) -> ActuatorFrame:
-        """The firmware's answer to the frame sent last.
-
-        Raises PeerSilent("firmware 'NAME' at shm PATH silent for 300.0 s at frame N") when
-        no answer comes within the link timeout of the send (never when it is None),
-        PeerBye if it says bye."""
-        number = self._pending
-        if number is None:
-            raise LinkError("physics link: receive_answer() without a frame sent")
-        timeout = self.silence_timeout_s
-        start = self._pending_since
-        silent_at = None if timeout is None else start + timeout
-        report_at: float | None = start + PAUSE_REPORT_S  # None: the silence was reported
-        while True:
-            until = silent_at
-            if report_at is not None and (until is None or report_at < until):
-                until = report_at
-            got = self._receive(until)
-            if got is None:
-                if report_at is not None and (silent_at is None or report_at < silent_at):
-                    report_pause(self.log, self.describe_peer(), number, timeout)
-                    report_at = None
-                    continue
-                raise PeerSilent(f"{self.describe_peer()} silent for "
-                                 f"{self.silence_timeout_s} s at frame {number}")
-            _, message = got
-            if isinstance(message, ActuatorFrame):
-                if message.frame == number:
-                    self._pending = None
-                    if report_at is None:
-                        report_resume(self.log, self.describe_peer(), number, start)
-                    return message
-                if message.frame < number:
-                    self.stats.late += 1
-                else:
-                    self._drop("unexpected", f"answer to frame {message.frame}, which was "
-                               f"never sent (waiting for {number})")
-            elif isinstance(message, Bye):
-                raise PeerBye(f"{self.describe_peer()} said bye at frame {number}: "
-                              f"{message.reason}")
-            elif isinstance(message, Connect):
-                # Only a second firmware sends a CONNECT now (no re-sends in shared memory).
-                self._drop("foreign", "CONNECT from a firmware that is not "
-                           f"{self.describe_peer()}")
-                self._send(codec.encode_bye(Bye(f"physics at {self.where} is already "
-                                                f"flying with {self.describe_peer()}")))
-            else:
-                self._drop("unexpected", f"{type(message).__name__} at frame {number}")
-
-    def handle(self, frame: SensorFrame) -> ActuatorFrame:
-        """Send the frame and return the firmware's answer to it (Lockstep's controller)."""
-        self.send_frame(frame)
-        return self.receive_answer()
-
-    def close(self, reason: str = "physics stopped") -> None:
-        """Say BYE to the firmware (if one connected), unmap and remove the segment."""
-        if self._map is None:
-            return
-        if self.peer_known:
-            self._send(codec.encode_bye(Bye(reason)))
+    def close(self) -> None:
+        """Unmap and remove the segment (if it is still this physics' file)."""
         self._release(self.path)
 
-    def __enter__(self) -> ShmPhysicsLink:
-        return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-class ShmFirmwareLink(_ShmEndpoint):
-    """The firmware end: maps a live physics's segment and answers its sensor frames.
+class ShmFirmwareTransport(_ShmTransport):
+    """The firmware side: takes the firmware's lock and maps a live physics' segment.
 
     Args:
-        path: the segment file; default ``/dev/shm/hornet-link-0`` (see segment_path). The
-            firmware's lock is the file next to it with the suffix ``.firmware``.
-        name: how the physics names this firmware in reports.
+        path: the segment file; the lock is the file next to it with the suffix ``.firmware``.
         retry_interval_s: interval at which a missing or stale segment is looked for again [s].
-        silence_timeout_s: default wait of recv_sensors and serve [s] (None: for ever).
         spin_s: wall time a wait polls before it sleeps [s] (0: sleep at once).
-        log: logger for dropped messages (default ``sitl.link``).
     """
 
-    role = "firmware"
-
-    def __init__(self, path: str | Path | None = None, *, name: str = "firmware-emul",
-                 retry_interval_s: float = DEFAULT_RETRY_INTERVAL_S,
-                 silence_timeout_s: float | None = DEFAULT_SILENCE_TIMEOUT_S,
-                 spin_s: float = DEFAULT_SPIN_S, log: logging.Logger | None = None) -> None:
-        super().__init__(Path(path) if path is not None else segment_path(0),
-                         retry_interval_s, silence_timeout_s, spin_s, log)
-        self.name = name
+    def __init__(self, path: Path, retry_interval_s: float = DEFAULT_RETRY_INTERVAL_S,
+                 spin_s: float = DEFAULT_SPIN_S) -> None:
+        super().__init__(path, spin_s)
+        self.retry_interval_s = check_interval("retry_interval_s", retry_interval_s)
         self.lock_path = self.path.with_name(self.path.name + ".firmware")
-        self.hello: Hello | None = None
         self._lock_fd: int | None = None
-        self._delivered = 0  # the newest frame handed to the firmware
-        self._answered = 0  # the newest frame answered
-
-    @property
-    def physics(self) -> str:
-        """The physics as reports name it: ``shm /dev/shm/hornet-link-N``."""
-        return self.where
-
-    def _refused_version(self, version: int, reason: str) -> None:
-        raise HandshakeRefused(f"physics at {self.where} refused: {reason}")
 
     def _open_live_segment(self) -> int | None:
         """An fd of the segment if a live physics holds it and it is initialised, else None."""
@@ -585,27 +356,14 @@ class ShmFirmwareLink(_ShmEndpoint):
                                    f"{layout}; this firmware speaks {LAYOUT_VERSION}")
         return fd
 
-    def connect(self, timeout_s: float | None = None,
-                accept: codec.AcceptRun = codec.hello_problem) -> Hello:
-        """Wait for a live segment, send CONNECT, wait for HELLO; answer with HELLO_ACK,
-        accepted if ``accept(hello)`` returns None. Return the HELLO.
-
-        Raises PeerSilent if no physics answers within timeout_s (None: as long as it
-        takes); HandshakeRefused if this firmware refuses the run, the physics speaks
-        another protocol version or another firmware holds the link; PeerBye if the
-        physics says bye (it refused us)."""
+    def open(self, deadline: float | None) -> bool:
+        """Take the firmware's lock (HandshakeRefused if another firmware holds it), then
+        wait until a live physics holds the segment and map it; False at the deadline."""
         if self._lock_fd is None:
             try:
                 self._lock_fd = _lock_fresh(self.lock_path, "firmware", 0)
             except LinkError as error:
                 raise HandshakeRefused(str(error)) from None
-        start = time.monotonic()
-        deadline = None if timeout_s is None else start + timeout_s
-
-        def silent() -> PeerSilent:
-            return PeerSilent(f"physics at {self.where} silent for {timeout_s} s: "
-                              "no answer to CONNECT")
-
         while self._map is None:
             fd = self._open_live_segment()
             if fd is not None:
@@ -613,81 +371,58 @@ class ShmFirmwareLink(_ShmEndpoint):
                 break
             now = time.monotonic()
             if deadline is not None and now >= deadline:
-                raise silent()
+                return False
             pause = self.retry_interval_s
             time.sleep(pause if deadline is None else min(pause, deadline - now))
-        self._send(codec.encode_connect(Connect(self.name)))
-        while True:
-            got = self._receive(deadline)  # HandshakeRefused for another version
-            if got is None:
-                raise silent()
-            _, message = got
-            if isinstance(message, Hello):
-                problem = accept(message)
-                self._send(codec.encode_hello_ack(HelloAck(problem is None, problem or "")))
-                if problem is not None:
-                    raise HandshakeRefused(f"{self.name} refused the run of the physics at "
-                                           f"{self.where}: {problem}")
-                self.hello = message
-                return message
-            if isinstance(message, Bye):
-                raise PeerBye(f"physics at {self.where} said bye: {message.reason}")
-            self._drop("unexpected", f"{type(message).__name__} during the handshake")
+        return True
 
-    def recv_sensors(self, timeout_s: float | None = None) -> SensorFrame | None:
-        """The next new sensor frame, or None if the physics stays silent for timeout_s
-        [s, wall] (default: the silence timeout; None with no timeout waits for ever).
-        Raises PeerBye when the physics says bye."""
-        if self.hello is None:
-            raise LinkError("firmware link: recv_sensors() before connect()")
-        wait = self.silence_timeout_s if timeout_s is None else timeout_s
-        deadline = None if wait is None else time.monotonic() + wait
-        while True:
-            got = self._receive(deadline)
-            if got is None:
-                return None
-            _, message = got
-            if isinstance(message, SensorFrame):
-                if message.frame > self._delivered:
-                    self._delivered = message.frame
-                    return message
-                self._drop("unexpected", f"frame {message.frame} again (delivered up to "
-                           f"{self._delivered})")
-            elif isinstance(message, Bye):
-                raise PeerBye(f"physics at {self.where} said bye after frame "
-                              f"{self._answered}: {message.reason}")
-            else:
-                self._drop("unexpected", f"{type(message).__name__} from the physics")
-
-    def send_actuators(self, answer: ActuatorFrame) -> None:
-        """Send the answer to the frame recv_sensors returned last (ValueError otherwise)."""
-        if answer.frame != self._delivered or answer.frame == self._answered:
-            raise ValueError(f"firmware link: answer to frame {answer.frame}, but the frame "
-                             f"waiting for an answer is {self._delivered} (answered: "
-                             f"{self._answered})")
-        self._send(codec.encode_actuators(answer))
-        self._answered = answer.frame
-
-    def serve(self, firmware: Callable[[SensorFrame], ActuatorFrame],
-              timeout_s: float | None = None) -> str:
-        """Answer sensor frames with ``firmware(frame)`` until the physics stops; return why
-        (its BYE reason, or that it stayed silent for timeout_s, default the silence
-        timeout). For firmwares without a failsafe of their own (tests, benches)."""
-        wait = self.silence_timeout_s if timeout_s is None else timeout_s
-        return serve_frames(self, firmware, wait, self.where)
-
-    def close(self, reason: str = "firmware stopped") -> None:
-        """Say BYE to the physics (if connected), unmap, and remove the firmware's lock."""
-        if self._map is not None and self.hello is not None:
-            self._send(codec.encode_bye(Bye(reason)))
+    def close(self) -> None:
+        """Unmap the segment and remove the firmware's lock."""
         self._release(None)
         if self._lock_fd is not None:
             _unlink_if_ours(self._lock_fd, self.lock_path)
             os.close(self._lock_fd)
             self._lock_fd = None
 
-    def __enter__(self) -> ShmFirmwareLink:
-        return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+class ShmPhysicsLink(PhysicsLink):
+    """The physics end over shared memory: a PhysicsLink on a fresh segment.
+
+    Args:
+        path: the segment file; default ``/dev/shm/hornet-link-0`` (see segment_path).
+        spin_s: wall time a wait polls before it sleeps [s] (0: sleep at once).
+        silence_timeout_s, log: as PhysicsLink (nothing is re-sent, so no retry interval).
+
+    Raises LinkError if another live physics holds the segment.
+    """
+
+    def __init__(self, path: str | Path | None = None, *,
+                 silence_timeout_s: float | None = DEFAULT_SILENCE_TIMEOUT_S,
+                 spin_s: float = DEFAULT_SPIN_S, log: logging.Logger | None = None) -> None:
+        super().__init__(ShmPhysicsTransport(Path(path) if path is not None else segment_path(0),
+                                             spin_s),
+                         silence_timeout_s=silence_timeout_s, log=log)
+
+
+class ShmFirmwareLink(FirmwareLink):
+    """The firmware end over shared memory: a FirmwareLink that maps a live physics' segment.
+
+    Args:
+        path: the segment file; default ``/dev/shm/hornet-link-0`` (see segment_path).
+        retry_interval_s: interval at which a missing or stale segment is looked for again [s].
+        spin_s: wall time a wait polls before it sleeps [s] (0: sleep at once).
+        name, silence_timeout_s, log: as FirmwareLink.
+    """
+
+    def __init__(self, path: str | Path | None = None, *, name: str = "firmware-emul",
+                 retry_interval_s: float = DEFAULT_RETRY_INTERVAL_S,
+                 silence_timeout_s: float | None = DEFAULT_SILENCE_TIMEOUT_S,
+                 spin_s: float = DEFAULT_SPIN_S, log: logging.Logger | None = None) -> None:
+        self.shm = ShmFirmwareTransport(Path(path) if path is not None else segment_path(0),
+                                        retry_interval_s, spin_s)
+        super().__init__(self.shm, name=name, silence_timeout_s=silence_timeout_s, log=log)
+
+    @property
+    def lock_path(self) -> Path:
+        """The firmware's lock file beside the segment."""
+        return self.shm.lock_path

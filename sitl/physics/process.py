@@ -13,14 +13,14 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Protocol, TextIO
+from typing import TextIO
 
 from sitl.link.codec import Hello, LinkError, PeerBye, PeerSilent
+from sitl.link.ends import PhysicsLink
 from sitl.link.stopping import stop_requests_held
 from sitl.physics.lockstep import Lockstep
 from sitl.physics.replay import OUTPUT_COLUMNS
 from sitl.physics.world import World, WorldConfig
-from sitl.samples import ActuatorFrame, SensorFrame
 
 #: Columns of truth.csv: those of `sitl replay` (position EF/NWU [m], velocity BF/FLU [m/s],
 #: Euler angles [rad], body rates BF [rad/s]) plus the rotor speeds w1..w4 [rad/s].
@@ -37,17 +37,6 @@ EXIT_REFUSED = 3  #: the handshake failed (firmware refused the run, or another 
 EXIT_PEER_BYE = 4  #: the firmware stopped with a BYE
 EXIT_PEER_SILENT = 5  #: the firmware stayed silent for the link timeout
 EXIT_INTERRUPTED = 130  #: Ctrl-C (KeyboardInterrupt)
-
-
-class PhysicsLink(Protocol):
-    """A physics-side link: UdpPhysicsLink, ShmPhysicsLink or InProcessLink (the UDP and
-    shared-memory links also have send_frame / receive_answer for the pipelined lockstep)."""
-
-    def connect(self, hello: Hello) -> str: ...
-
-    def handle(self, frame: SensorFrame) -> ActuatorFrame: ...
-
-    def close(self, reason: str = ...) -> None: ...
 
 
 def hello_for(config: WorldConfig, exchange_period_us: int = DEFAULT_EXCHANGE_PERIOD_US,
@@ -76,8 +65,8 @@ def run_physics(config: WorldConfig, link: PhysicsLink, duration_s: float | None
 
     Args:
         config: the world (its seed, home and dt go into the HELLO).
-        link: the physics end of a link (UdpPhysicsLink bound to its port, or InProcessLink);
-            it is closed (BYE sent) on every way out.
+        link: the physics end of a link over any transport (sitl.link.ends.PhysicsLink:
+            UDP, shared memory, in-process); it is closed (BYE sent) on every way out.
         duration_s: simulated time to run [s]; None runs until the firmware stops.
         log_dir: directory for ``truth.csv`` (created if missing); None writes nothing.
             One row every TRUTH_PERIOD_US of simulated time (10 ms) from t = 0, shortest
