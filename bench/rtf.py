@@ -31,6 +31,8 @@ os.environ.setdefault("MAVLINK20", "1")
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from sitl.link.kinds import DEFAULT_LINK, LINK_KINDS  # noqa: E402
+
 
 def rss_mb(pid: int) -> float:
     """Resident set size of a process [MB] (0 if it is gone)."""
@@ -124,7 +126,7 @@ def in_process(seconds: float) -> dict:
     return {"wall_s": wall, "rtf": seconds / wall, "altitude_m": sim.world.outputs()[2]}
 
 
-LINK_VARIANTS = (("udp", False), ("shm", False), ("udp", True), ("shm", True))
+LINK_VARIANTS = tuple((link, piped) for piped in (False, True) for link in LINK_KINDS)
 
 
 def compare_links(seconds: float, instance: int, repeats: int) -> int:
@@ -156,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--instance", type=int, default=40, help="instance number of the vehicle")
     p.add_argument("--pacing", type=float, metavar="SPEEDUP",
                    help="instead: measure the pacing drift of --seconds at this speedup")
-    p.add_argument("--link", choices=("udp", "shm"), default="udp",
+    p.add_argument("--link", choices=list(LINK_KINDS), default=DEFAULT_LINK,
                    help="the two-process link (default udp)")
     p.add_argument("--pipeline", action="store_true", help="the pipelined lockstep")
     p.add_argument("--compare-links", action="store_true",
