@@ -49,10 +49,16 @@ class Transport(Protocol):
         drop: called for a message the transport itself lost (set by the link end).
     """
 
-    lossless: bool
-    where: str
-    peer: object
     drop: DropReport
+
+    @property
+    def lossless(self) -> bool: ...
+
+    @property
+    def where(self) -> str: ...
+
+    @property
+    def peer(self) -> object: ...
 
     def describe(self, source: object) -> str:
         """A source as messages name it."""
@@ -85,7 +91,7 @@ class _End(Generic[AnySession]):
 
     def __init__(self, transport: Transport, session: AnySession) -> None:
         self.transport = transport
-        self.session = session
+        self.session: AnySession = session
         transport.drop = session.drop
         self._closed = False
 

@@ -15,7 +15,7 @@ from collections import deque
 from typing import Protocol
 
 from sitl.link import codec
-from sitl.link.ends import PhysicsLink, unreported_drop
+from sitl.link.ends import DropReport, PhysicsLink, unreported_drop
 from sitl.link.session import FirmwareSession
 from sitl.samples import ActuatorFrame, SensorFrame
 
@@ -44,7 +44,7 @@ class InProcessTransport:
     def __init__(self, firmware: Firmware, name: str = "in-process firmware",
                  accept: codec.AcceptRun = codec.hello_problem) -> None:
         self.firmware = firmware
-        self.drop = unreported_drop
+        self.drop: DropReport = unreported_drop
         self._inbox: deque[bytes] = deque()  # what the firmware said, for the physics
         self.session = FirmwareSession(None, name, self.describe, True)
         self.session.start(time.monotonic(), None, accept)  # the CONNECT

@@ -48,7 +48,7 @@ import time
 from pathlib import Path
 
 from sitl.link.codec import HandshakeRefused, LinkError
-from sitl.link.ends import FirmwareLink, PhysicsLink, unreported_drop
+from sitl.link.ends import DropReport, FirmwareLink, PhysicsLink, unreported_drop
 from sitl.link.session import DEFAULT_RETRY_INTERVAL_S, DEFAULT_SILENCE_TIMEOUT_S, check_interval
 from sitl.link.waiting import DEFAULT_SPIN_S, SpinPolicy
 
@@ -202,7 +202,7 @@ class _ShmTransport:
     def __init__(self, path: Path, spin_s: float) -> None:
         self.path = Path(path)
         self.spin = SpinPolicy(spin_s)
-        self.drop = unreported_drop
+        self.drop: DropReport = unreported_drop
         self._fd: int | None = None
         self._map: mmap.mmap | None = None
         self._words: memoryview | None = None

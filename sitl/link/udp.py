@@ -21,7 +21,7 @@ import socket
 import time
 
 from sitl.link.codec import LinkError
-from sitl.link.ends import FirmwareLink, PhysicsLink, unreported_drop
+from sitl.link.ends import DropReport, FirmwareLink, PhysicsLink, unreported_drop
 from sitl.link.session import DEFAULT_RETRY_INTERVAL_S, DEFAULT_SILENCE_TIMEOUT_S
 from sitl.link.waiting import DEFAULT_SPIN_S, SpinPolicy
 
@@ -72,7 +72,7 @@ class UdpTransport:
         self.sock = sock
         self.peer = peer
         self.spin = SpinPolicy(spin_s)
-        self.drop = unreported_drop
+        self.drop: DropReport = unreported_drop
         sock.setblocking(False)
 
     @property
@@ -94,7 +94,7 @@ class UdpTransport:
 
     def send(self, data: bytes, destination: object) -> bool:
         try:
-            self.sock.sendto(data, destination)  # type: ignore[arg-type]
+            self.sock.sendto(data, destination)  # type: ignore[call-overload]
         except BlockingIOError:  # the socket's send buffer is full: as good as lost
             return False
         return True
