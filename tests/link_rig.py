@@ -10,6 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from sitl.link import codec
+from sitl.link.ends import FirmwareLink
 from sitl.link.inprocess import InProcessLink
 from sitl.link.shm import ShmFirmwareLink
 from sitl.link.udp import UdpFirmwareLink, UdpPhysicsLink
@@ -93,13 +94,22 @@ def in_process_trajectory(seconds: float, pipelined: bool = False) -> list[tuple
                                pipelined=pipelined), seconds)
 
 
-class FirmwareThread:
-    """A UdpFirmwareLink serving a firmware in a thread; errors re-raised by join()."""
+class ServedFirmware:
+    """A firmware link serving a firmware in a thread; errors re-raised by join().
 
-    def __init__(self, physics: tuple[str, int], firmware: CountingFirmware,
-                 name: str = "test-firmware", sock=None, stop_after: int | None = None,
-                 accept=codec.hello_problem, say_bye: bool = True) -> None:
-        self.link = UdpFirmwareLink(physics, name=name, silence_timeout_s=SLACK, sock=sock)
+    Args:
+        link: the firmware end (connected in the thread).
+        firmware: answers each frame.
+        stop_after: answer this many frames, then stop (None: serve until the physics stops).
+        accept: the firmware's HELLO check.
+        say_bye: say BYE when done; otherwise the link is left open and silent, as a
+            firmware that hangs (join() closes it).
+    """
+
+    def __init__(self, link: FirmwareLink, firmware: CountingFirmware,
+                 stop_after: int | None = None, accept=codec.hello_problem,
+                 say_bye: bool = True) -> None:
+        self.link = link
         self.firmware = firmware
         self.stop_after = stop_after
         self.accept = accept
@@ -121,19 +131,27 @@ class FirmwareThread:
                 self.result = "stopped"
             if self.say_bye:
                 self.link.close("test firmware done")
-            else:
-                self.link.transport.close()  # gone without a word
         except BaseException as error:  # noqa: BLE001 - handed to the test thread
             self.result = error
-            self.link.transport.close()
+            self.link.close()
 
     def join(self) -> str:
         self.thread.join(10.0)
         assert not self.thread.is_alive(), "firmware thread did not stop"
+        self.link.close()
         if isinstance(self.result, BaseException):
             raise self.result
         assert isinstance(self.result, str)
         return self.result
+
+
+class FirmwareThread(ServedFirmware):
+    """A UdpFirmwareLink to the physics at ``physics`` (on ``sock`` if given), served."""
+
+    def __init__(self, physics: tuple[str, int], firmware: CountingFirmware,
+                 name: str = "test-firmware", sock=None, **serving) -> None:
+        super().__init__(UdpFirmwareLink(physics, name=name, silence_timeout_s=SLACK,
+                                         sock=sock), firmware, **serving)
 
 
 def udp_run(seconds: float, firmware: CountingFirmware, physics_sock=None, firmware_sock=None,
@@ -148,43 +166,9 @@ def udp_run(seconds: float, firmware: CountingFirmware, physics_sock=None, firmw
     return rows, physics, fw.link, reason
 
 
-class ShmFirmwareThread:
-    """A ShmFirmwareLink serving a firmware in a thread; errors re-raised by join()."""
+class ShmFirmwareThread(ServedFirmware):
+    """A ShmFirmwareLink to the segment at ``path``, served."""
 
-    def __init__(self, path: Path, firmware: CountingFirmware, stop_after: int | None = None,
-                 accept=codec.hello_problem, say_bye: bool = True) -> None:
-        self.link = ShmFirmwareLink(path, name="test-firmware", silence_timeout_s=SLACK)
-        self.firmware = firmware
-        self.stop_after = stop_after
-        self.accept = accept
-        self.say_bye = say_bye
-        self.result: str | BaseException | None = None
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        try:
-            self.link.connect(SLACK, self.accept)
-            if self.stop_after is None:
-                self.result = self.link.serve(self.firmware.handle)
-            else:
-                for _ in range(self.stop_after):
-                    frame = self.link.recv_sensors()
-                    assert frame is not None
-                    self.link.send_actuators(self.firmware.handle(frame))
-                self.result = "stopped"
-            if self.say_bye:
-                self.link.close("test firmware done")
-            # else: left open and silent, as a firmware that hangs; join() closes it
-        except BaseException as error:  # noqa: BLE001 - handed to the test thread
-            self.result = error
-            self.link.close()
-
-    def join(self) -> str:
-        self.thread.join(10.0)
-        assert not self.thread.is_alive(), "firmware thread did not stop"
-        self.link.close()
-        if isinstance(self.result, BaseException):
-            raise self.result
-        assert isinstance(self.result, str)
-        return self.result
+    def __init__(self, path: Path, firmware: CountingFirmware, **serving) -> None:
+        super().__init__(ShmFirmwareLink(path, name="test-firmware", silence_timeout_s=SLACK),
+                         firmware, **serving)

@@ -53,9 +53,8 @@ LOG_FIRST_PER_KIND = 5  #: drops logged at WARNING per reason; later ones at DEB
 #: Silence of the peer [s, wall] after which the physics end logs (once) that the flight waits.
 PAUSE_REPORT_S = 1.0
 
-#: Whoever a message came from or goes to, as the transport names it (opaque here).
-Source = object
-#: How messages name a source: ``127.0.0.1:9002`` or ``shm /dev/shm/hornet-link-0``.
+#: How messages name a source (whoever a message came from or goes to, as the transport
+#: names it: opaque here): ``127.0.0.1:9002`` or ``shm /dev/shm/hornet-link-0``.
 Describe = Callable[[object], str]
 
 
@@ -318,12 +317,11 @@ class PhysicsSession(Session):
     def answer(self, data: bytes, source: object, now: float) -> ActuatorFrame | None:
         """The firmware's answer to the frame in flight if ``data`` is it, else None (the
         message was late, foreign or dropped). Raises PeerBye if the firmware says bye."""
-        message = self._decode(data, source)
         frame = self._pending
-        if message is None or frame is None:
-            if message is not None:
-                self.drop("unexpected", f"{type(message).__name__} with no frame in flight",
-                          source)
+        if frame is None:
+            raise LinkError("physics link: an answer awaited without a frame sent")
+        message = self._decode(data, source)
+        if message is None:
             return None
         number = frame.frame
         if source != self.peer:
