@@ -58,6 +58,8 @@ HOT_MODULES: tuple[str, ...] = (
     "sitl.physics.world",
     "sitl.physics.lockstep",
     "sitl.link.codec",
+    "sitl.link.resend",
+    "sitl.link.session",
     "sitl.geodesy",
     "firmware_emul.hal.bus",
     "firmware_emul.hal.spi",

@@ -154,11 +154,11 @@ class Session:
         another protocol version is answered with a BYE in that version."""
         try:
             message = codec.decode(data)
-        except VersionMismatch as error:
-            self.drop(error.kind, str(error), source)
+        except VersionMismatch as mismatch:  # (a name of its own: mypyc types it once)
+            self.drop(mismatch.kind, str(mismatch), source)
             reason = (f"{self.role} speaks link protocol version {codec.PROTOCOL_VERSION}, "
-                      f"not {error.version}")
-            self.outbox.append((codec.encode_bye(Bye(reason), error.version), source))
+                      f"not {mismatch.version}")
+            self.outbox.append((codec.encode_bye(Bye(reason), mismatch.version), source))
             self._refused_version(source, reason)
             return None
         except DecodeError as error:
