@@ -208,6 +208,7 @@ class _ShmTransport:
         self._words: memoryview | None = None
         self._inbox: Mailbox | None = None
         self._outbox: Mailbox | None = None
+        self._overruns_reported = 0  # of the inbox's overruns
 
     @property
     def where(self) -> str:
@@ -236,13 +237,13 @@ class _ShmTransport:
         """One new message from the inbox, or None; overwritten ones are reported dropped."""
         inbox = self._inbox
         assert inbox is not None
-        overruns = inbox.overruns
         data = inbox.take()
         if data is None:
             return None
-        if inbox.overruns != overruns:
-            self.drop("overrun", f"{inbox.overruns - overruns} message(s) overwritten before "
-                      "they were read", None)
+        if inbox.overruns != self._overruns_reported:
+            lost = inbox.overruns - self._overruns_reported
+            self._overruns_reported = inbox.overruns
+            self.drop("overrun", f"{lost} message(s) overwritten before they were read", None)
         return data, None
 
     def receive(self, deadline: float | None) -> tuple[bytes, object] | None:
