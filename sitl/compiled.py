@@ -60,6 +60,7 @@ HOT_MODULES: tuple[str, ...] = (
     "sitl.link.codec",
     "sitl.link.resend",
     "sitl.link.session",
+    "sitl.link.ends",
     "sitl.geodesy",
     "firmware_emul.hal.bus",
     "firmware_emul.hal.spi",

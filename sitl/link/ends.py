@@ -17,7 +17,9 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from typing import Generic, Protocol, TypeVar
+from typing import Protocol
+
+from mypy_extensions import mypyc_attr
 
 from sitl.link import codec
 from sitl.link.codec import Hello, LinkError, PeerBye
@@ -28,6 +30,7 @@ from sitl.link.session import (
     FirmwareSession,
     LinkStats,
     PhysicsSession,
+    Session,
 )
 from sitl.samples import ActuatorFrame, SensorFrame
 
@@ -83,37 +86,35 @@ class Transport(Protocol):
         ...
 
 
-AnySession = TypeVar("AnySession", PhysicsSession, FirmwareSession)
-
-
-class _End(Generic[AnySession]):
+@mypyc_attr(allow_interpreted_subclasses=True)  # compiled; UdpPhysicsLink & co. build on it
+class _End:
     """What both ends share: the transport, the session, sending its outbox, the BYE."""
 
-    def __init__(self, transport: Transport, session: AnySession) -> None:
+    def __init__(self, transport: Transport, session: Session) -> None:
         self.transport = transport
-        self.session: AnySession = session
+        self._session = session
         transport.drop = session.drop
         self._closed = False
 
     @property
     def stats(self) -> LinkStats:
         """The counters of this end (docs/link-protocol.md, section 7)."""
-        return self.session.stats
+        return self._session.stats
 
     @property
     def silence_timeout_s(self) -> float | None:
         """The link timeout [s, wall]; None waits for ever."""
-        return self.session.silence_timeout_s
+        return self._session.silence_timeout_s
 
     def _send(self, data: bytes, destination: object) -> None:
         if self.transport.send(data, destination):
-            self.session.stats.sent += 1
+            self._session.stats.sent += 1
         else:
-            self.session.drop("send-buffer-full", f"{len(data)} bytes not sent", destination)
+            self._session.drop("send-buffer-full", f"{len(data)} bytes not sent", destination)
 
     def _flush(self) -> None:
         """Send what the session has to say, in order."""
-        outbox = self.session.outbox
+        outbox = self._session.outbox
         while outbox:
             data, destination = outbox.pop(0)
             self._send(data, destination)
@@ -132,7 +133,8 @@ class _End(Generic[AnySession]):
             self.transport.close()
 
 
-class PhysicsLink(_End[PhysicsSession]):
+@mypyc_attr(allow_interpreted_subclasses=True)
+class PhysicsLink(_End):
     """The physics end: waits for a firmware, then is the Lockstep controller (``handle``, or
     ``send_frame`` + ``receive_answer`` for the pipelined lockstep).
 
@@ -153,6 +155,7 @@ class PhysicsLink(_End[PhysicsSession]):
         session = PhysicsSession(transport.where, transport.describe, transport.lossless,
                                  retry_interval_s, silence_timeout_s, log)
         super().__init__(transport, session)
+        self.session = session
 
     @property
     def peer_name(self) -> str:
@@ -243,7 +246,8 @@ class PhysicsLink(_End[PhysicsSession]):
         self.close()
 
 
-class FirmwareLink(_End[FirmwareSession]):
+@mypyc_attr(allow_interpreted_subclasses=True)
+class FirmwareLink(_End):
     """The firmware end: connects to a physics and answers its sensor frames.
 
     Args:
@@ -263,6 +267,7 @@ class FirmwareLink(_End[FirmwareSession]):
         session = FirmwareSession(transport.peer, name, transport.describe,
                                   transport.lossless, retry_interval_s, silence_timeout_s, log)
         super().__init__(transport, session)
+        self.session = session
         self.name = name
 
     @property
