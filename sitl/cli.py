@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 from sitl import argtypes
 from sitl.compiled import version_line
-from sitl.link.kinds import DEFAULT_LINK, LINK_KINDS, link_help
+from sitl.link.kinds import DEFAULT_LINK, LINK_KINDS, LinkPlace, link_help, link_kind
 from sitl.physics.dynamics import TERMS, VARIANTS, make_model
 from sitl.physics.params import PAPER
 from sitl.physics.replay import (
@@ -240,7 +240,6 @@ def _physics(args: argparse.Namespace) -> int:
     import signal
 
     from sitl.link.codec import LinkError
-    from sitl.link.kinds import LinkPlace, link_kind
     from sitl.physics.process import run_physics
 
     def interrupt(signum, frame):
