@@ -33,36 +33,18 @@ from firmware_emul.mission import (
     NAV_WAYPOINT,
 )
 from firmware_emul.vehicle.modes import Mode
-from firmware_emul.vehicle.param_defs import default_store
-from firmware_emul.vehicle.params import ParamStore
 from firmware_emul.vehicle_api import MissionItem, Result
 from sitl.frames import wrap_pi
-from sitl.physics.world import WorldConfig
 from sitl.simulation import InProcessSim
+from tests.rigs import airborne, parameters
 
 MAV_FRAME_LOCAL_NED = 1
 DT = 0.1  # sampling step of the checks [s of simulated time]
 
 
 def vehicle(params: dict[str, float] | None = None) -> InProcessSim:
-    """A vehicle on the ground, rigid-body dynamics, the given parameters set."""
-    store: ParamStore = default_store()
-    for name, value in (params or {}).items():
-        store.set(name, value)
-    return InProcessSim(WorldConfig(dynamics="rigid-body"), params=store)
-
-
-def airborne(params: dict[str, float] | None = None, altitude: float = 5.0) -> InProcessSim:
-    """A vehicle hovering in GUIDED at ``altitude`` metres."""
-    sim = vehicle(params)
-    fw = sim.firmware
-    assert sim.run_until(lambda s: fw.set_mode(Mode.GUIDED).ok, 20.0)
-    assert sim.run_until(lambda s: fw.arm().ok, 20.0)
-    assert fw.takeoff(altitude).ok
-    assert sim.run_until(lambda s: s.world.outputs()[2] > altitude - 0.3, 20.0)
-    sim.run_for(2.0)
-    fw.statustexts()
-    return sim
+    """A vehicle on the ground, the given parameters set."""
+    return InProcessSim(params=parameters(params))
 
 
 def item(seq: int, command: int, north: float = 0.0, east: float = 0.0, alt: float = 5.0,

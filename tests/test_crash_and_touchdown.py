@@ -26,7 +26,7 @@ from firmware_emul.vehicle_api import MissionItem
 from sitl.physics.battery import BatteryParams
 from sitl.physics.world import WorldConfig
 from sitl.simulation import InProcessSim
-from tests.test_firmware_inputs import airborne
+from tests.rigs import airborne
 
 DEG = math.pi / 180.0
 STEP_US = 20_000  # the land-detector task's period

@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from firmware_emul.vehicle_api import MissionItem
-from tests.test_firmware_inputs import airborne
+from tests.rigs import airborne
 
 wild = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
                  st.sampled_from([0.0, -1.0, 1.0, 0.5, 1e9, -1e9, 3.4e38]))

@@ -13,19 +13,7 @@ from firmware_emul.vehicle.param_defs import default_store
 from firmware_emul.vehicle_api import MissionItem, Result
 from sitl.frames import euler_paper_to_ned
 from sitl.simulation import InProcessSim
-
-
-def airborne(params=None, altitude: float = 5.0, world=None) -> InProcessSim:
-    """A vehicle hovering in GUIDED at ``altitude`` metres (in ``world``: a WorldConfig)."""
-    sim = InProcessSim(world, params=params)
-    fw = sim.firmware
-    assert sim.run_until(lambda s: fw.set_mode(Mode.GUIDED).ok, 20.0)
-    assert sim.run_until(lambda s: fw.arm().ok, 20.0)
-    assert fw.takeoff(altitude).ok
-    assert sim.run_until(lambda s: s.world.outputs()[2] > altitude - 0.3, 20.0)
-    sim.run_for(2.0)
-    fw.statustexts()
-    return sim
+from tests.rigs import airborne
 
 
 def lean_deg(sim: InProcessSim) -> float:

@@ -11,7 +11,7 @@ import pytest
 from firmware_emul.vehicle.modes import Mode
 from firmware_emul.vehicle_api import Result
 from sitl.simulation import InProcessSim
-from tests.test_firmware_inputs import airborne
+from tests.rigs import airborne
 
 
 def north_east_up(sim: InProcessSim) -> tuple[float, float, float]:

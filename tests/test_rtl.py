@@ -7,7 +7,7 @@ import pytest
 
 from firmware_emul.vehicle.modes import Mode
 from firmware_emul.vehicle.param_defs import default_store
-from tests.test_firmware_inputs import airborne
+from tests.rigs import airborne
 
 
 def fly_away_and_rtl(**params: float):

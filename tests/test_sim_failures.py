@@ -51,7 +51,7 @@ from sitl.samples import (
     SimSettings,
 )
 from sitl.simulation import InProcessSim
-from tests.test_firmware_inputs import airborne
+from tests.rigs import airborne
 
 os.environ.setdefault("MAVLINK20", "1")
 
