@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from gcs_tools.pytest_plugin import free_instance
+from tests.rigs import launcher_children
 from tests.scripted_firmware import TAKEOFF_ALT_M, TAKEOFF_FRAME
 
 SITL = [sys.executable, "-m", "sitl"]
@@ -122,28 +123,12 @@ def test_pausing_either_process_mid_flight_changes_no_byte_of_the_truth(tmp_path
     assert firmware_paused == reference
 
 
-def _sitl_children(launcher: int) -> dict[str, int]:
-    """The launcher's children by role (the physics runs `-m sitl physics`)."""
-    found: dict[str, int] = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-            cmd = (entry / "cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if int(stat.rsplit(")", 1)[1].split()[1]) == launcher:
-            found["physics" if b"physics" in cmd else "firmware"] = int(entry.name)
-    return found
-
-
 def start_sitl(*args: str) -> tuple[subprocess.Popen, dict[str, int]]:
     """`sitl` on a free instance with ``args``; return it and its children once READY."""
     proc = subprocess.Popen([*SITL, "--instance", str(free_instance()), *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     Lines(proc.stdout).wait_for("READY ")
-    children = _sitl_children(proc.pid)
+    children = launcher_children(proc.pid)
     assert set(children) == {"physics", "firmware"}, children
     return proc, children
 

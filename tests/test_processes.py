@@ -11,8 +11,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
-from pathlib import Path
 
 import pytest
 
@@ -23,6 +21,7 @@ from sitl.link.inprocess import InProcessLink
 from sitl.link.udp import UdpFirmwareLink, UdpPhysicsLink
 from sitl.physics.process import run_physics
 from sitl.physics.world import WorldConfig
+from tests.rigs import launcher_children, wait_gone
 
 SITL = [sys.executable, "-m", "sitl"]
 
@@ -39,26 +38,6 @@ def read_ready(proc: subprocess.Popen, timeout: float = 30.0) -> str:
     reader.join(timeout)
     assert result, "no READY line"
     return result[0].strip()
-
-
-def children_of(pid: int) -> dict[str, int]:
-    """The launcher's children by role, from /proc (physics: `-m sitl physics`)."""
-    found = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-            cmd = (entry / "cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if int(stat.rsplit(")", 1)[1].split()[1]) != pid:
-            continue
-        if b"physics" in cmd:
-            found["physics"] = int(entry.name)
-        elif b"firmware_emul" in cmd:
-            found["firmware"] = int(entry.name)
-    return found
 
 
 def test_ready_line_instance_ports_duration_and_logs(tmp_path):
@@ -80,27 +59,23 @@ def test_ready_line_instance_ports_duration_and_logs(tmp_path):
 def test_killing_either_process_stops_the_other_and_names_it(victim):
     proc = start_vehicle("--instance", "22" if victim == "physics" else "23")
     read_ready(proc)
-    kids = children_of(proc.pid)
+    kids = launcher_children(proc.pid)
     assert set(kids) == {"physics", "firmware"}
     os.kill(kids[victim], signal.SIGKILL)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 1
     assert f"the {victim} process was killed by signal SIGKILL" in err
-    for pid in kids.values():
-        assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(
-            f"/proc/{pid}/status").read_text()
+    assert wait_gone(kids.values()) == []
 
 
 def test_sigterm_stops_both_cleanly():
     proc = start_vehicle("--instance", "24")
     read_ready(proc)
-    kids = children_of(proc.pid)
+    kids = launcher_children(proc.pid)
     proc.send_signal(signal.SIGTERM)
     proc.communicate(timeout=30)
     assert proc.returncode == 0
-    time.sleep(0.2)
-    assert not any(Path(f"/proc/{pid}/cmdline").exists() and Path(
-        f"/proc/{pid}/cmdline").read_bytes() for pid in kids.values())
+    assert wait_gone(kids.values()) == []
 
 
 def test_bad_flag_is_one_line_and_exit_2():
@@ -211,28 +186,20 @@ def test_firmware_without_a_physics_says_so_and_exits_3():
 def test_a_hangup_of_the_launcher_stops_both_children():
     proc = start_vehicle("--instance", "27")
     read_ready(proc)
-    kids = children_of(proc.pid)
+    kids = launcher_children(proc.pid)
     proc.send_signal(signal.SIGHUP)
     proc.communicate(timeout=30)
     assert proc.returncode == 0
-    time.sleep(0.3)
-    for pid in kids.values():
-        assert not Path(f"/proc/{pid}/cmdline").exists() or not Path(
-            f"/proc/{pid}/cmdline").read_bytes()
+    assert wait_gone(kids.values()) == []
 
 
 def test_children_die_with_a_killed_launcher():
     proc = start_vehicle("--instance", "28")
     read_ready(proc)
-    kids = children_of(proc.pid)
+    kids = launcher_children(proc.pid)
     proc.kill()
     proc.wait(10)
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and any(Path(f"/proc/{p}/cmdline").exists() and Path(
-            f"/proc/{p}/cmdline").read_bytes() for p in kids.values()):
-        time.sleep(0.1)
-    assert not any(Path(f"/proc/{p}/cmdline").exists() and Path(
-        f"/proc/{p}/cmdline").read_bytes() for p in kids.values())
+    assert wait_gone(kids.values()) == []
 
 
 def test_abbreviated_options_are_refused():
