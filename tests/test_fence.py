@@ -86,6 +86,7 @@ def test_config_from_the_parameter_store():
     assert config.enable == 1 and config.alt_max == 40.0 and config.types == 3
 
 
+@pytest.mark.slow
 def test_a_breach_in_flight_switches_to_rtl_and_reports_it():
     from firmware_emul.vehicle.modes import Mode
     from sitl.simulation import InProcessSim

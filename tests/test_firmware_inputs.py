@@ -26,6 +26,7 @@ def item(seq, command, frame, x=0, y=0, z=0.0, p1=0.0, p2=0.0):
     return MissionItem(seq, frame, command, 0, 1, p1, p2, 0.0, 0.0, x, y, z)
 
 
+@pytest.mark.slow
 def test_a_local_frame_waypoint_is_flown_in_metres():
     sim = airborne()
     fw = sim.firmware
@@ -40,6 +41,7 @@ def test_a_local_frame_waypoint_is_flown_in_metres():
     assert z == pytest.approx(5.0, abs=0.5)
 
 
+@pytest.mark.slow
 def test_an_item_that_cannot_be_placed_is_skipped_with_a_warning():
     sim = airborne()
     fw = sim.firmware
@@ -57,6 +59,7 @@ def test_a_mission_in_an_unsupported_frame_is_refused():
     assert outcome.result == Result.DENIED and "frame 8" in outcome.reason
 
 
+@pytest.mark.slow
 def test_a_huge_yaw_rate_is_limited_and_does_not_tumble_the_vehicle():
     sim = airborne(altitude=8.0)
     fw = sim.firmware
@@ -77,6 +80,7 @@ def test_arming_before_the_first_barometer_sample_is_refused_even_forced():
     assert not fw.arming.armed
 
 
+@pytest.mark.slow
 def test_pilot_input_lost_in_stabilize_lands_instead_of_falling():
     sim = airborne(altitude=8.0)
     fw = sim.firmware
@@ -90,6 +94,7 @@ def test_pilot_input_lost_in_stabilize_lands_instead_of_falling():
     assert sim.world.outputs()[2] > 3.0  # descending, not falling
 
 
+@pytest.mark.slow
 def test_an_rc_override_without_throttle_holds_the_altitude():
     sim = airborne(altitude=8.0)
     fw = sim.firmware
@@ -109,6 +114,7 @@ def fence_circle(lat: float, lon: float, radius: float) -> list[MissionItem]:
                         round(lon * 1e7), 0.0, 1)]  # NAV_FENCE_CIRCLE_EXCLUSION
 
 
+@pytest.mark.slow
 def test_the_fence_mission_survives_a_reboot_and_does_not_move_with_home():
     store = default_store()
     store.set("FENCE_ENABLE", 1)
@@ -139,6 +145,7 @@ def test_reboot_keeps_the_fence_zones():
     assert fw.fence.zones  # placed again once the new origin exists
 
 
+@pytest.mark.slow
 def test_moving_home_changes_the_relative_altitude_not_the_altitude_above_the_sea():
     sim = airborne(altitude=6.0)
     fw = sim.firmware
@@ -149,6 +156,7 @@ def test_moving_home_changes_the_relative_altitude_not_the_altitude_above_the_se
     assert after.relative_alt_m == pytest.approx(before.relative_alt_m - 50.0, abs=0.2)
 
 
+@pytest.mark.slow
 def test_a_parameter_write_keeps_the_commanded_speed():
     sim = airborne()
     fw = sim.firmware
@@ -158,6 +166,7 @@ def test_a_parameter_write_keeps_the_commanded_speed():
     assert fw.nav.speed == 2.0 and fw.nav.pos_ctl.gains.wpnav_speed == 2.0
 
 
+@pytest.mark.slow
 def test_when_attitude_targets_stop_the_vehicle_holds_level_where_it_is():
     sim = airborne(altitude=8.0)
     fw = sim.firmware
@@ -172,6 +181,7 @@ def test_when_attitude_targets_stop_the_vehicle_holds_level_where_it_is():
     assert sim.world.outputs()[0] > x_stop  # braked ahead, no flight back to the old place
 
 
+@pytest.mark.slow
 def test_auto_starts_a_finished_mission_again():
     sim = airborne()
     fw = sim.firmware
@@ -196,6 +206,7 @@ def test_a_position_target_on_the_ground_waits_for_a_takeoff():
     assert sim.world.outputs()[2] < 0.05  # still on the ground
 
 
+@pytest.mark.slow
 def test_a_gps_outage_in_guided_lands_and_reports_it():
     sim = airborne(altitude=6.0)
     fw = sim.firmware

@@ -419,6 +419,7 @@ def truth_bytes(tmp_path: Path, name: str, pace=None) -> bytes:
             + (log / "logs" / "00000001.BIN").read_bytes())
 
 
+@pytest.mark.slow
 def test_same_scenario_and_seed_give_the_same_log_bytes_under_jitter_and_load(tmp_path):
     first = truth_bytes(tmp_path, "a")
     assert first.count(b"\n") > 300
@@ -473,6 +474,7 @@ def test_connect_refuses_disturb_steps():
         fly(s, connect="udpin:127.0.0.1:1")
 
 
+@pytest.mark.slow
 def test_attitude_and_goto_steps_fly_the_vehicle():
     s = parse_scenario(scenario("""
 [[step]]

@@ -117,6 +117,7 @@ def test_no_heartbeat_is_a_clear_message_and_exit_1():
                           "within 0.5 s\n"
 
 
+@pytest.mark.slow
 def test_flight_refused_arm_guided_arm_takeoff_watch_goto_attitude_land(url):
     assert ok("rtl", url=url) == "mode RTL\n"  # on the ground: a mode change only
     assert ok("mode", "LAND", url=url) == "mode LAND\n"
@@ -154,6 +155,7 @@ def test_flight_refused_arm_guided_arm_takeoff_watch_goto_attitude_land(url):
     assert ok("land", "--within", "60", url=url) == "landed and disarmed\n"
 
 
+@pytest.mark.slow
 def test_sysid_chooses_among_vehicles_sharing_a_port(url, tmp_path):
     """A second vehicle sends to the same UDP port: --sysid talks to either, and each `gcs`
     says which vehicle it talks to."""
@@ -188,6 +190,7 @@ def test_watch_exits_0_on_ctrl_c(url):
     assert proc.returncode == 0, err
 
 
+@pytest.mark.slow
 def test_param_get_set_save_load_round_trip(url, tmp_path):
     assert ok("param", "get", "ANGLE_MAX", url=url) == "ANGLE_MAX 3000\n"
     saved = tmp_path / "all.parm"
@@ -245,6 +248,7 @@ PLAN = {
 }
 
 
+@pytest.mark.slow
 def test_mission_upload_plan_download_wpl_compare_and_clear(url, tmp_path):
     plan = tmp_path / "square.plan"
     plan.write_text(json.dumps(PLAN))
@@ -331,6 +335,7 @@ def test_parm_parsing_and_its_errors():
     ]
 
 
+@pytest.mark.slow
 def test_fail_injects_and_clears_a_failure_through_the_sim_parameters(url):
     assert ok("fail", "baro", "off", url=url) == "BARO: failure OFF injected\n"
     assert ok("param", "get", "SIM_BARO_DISABLE", url=url).split()[-1] == "1"

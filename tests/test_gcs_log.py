@@ -17,6 +17,7 @@ def gcs(*args: str, url: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_gcs_log_list_download_erase(tmp_path: Path) -> None:
     params = tmp_path / "log.parm"
     params.write_text("LOG_DISARMED 1\n")  # a log from boot, no flight needed

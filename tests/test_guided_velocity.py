@@ -37,6 +37,7 @@ def mean_velocity(sim: InProcessSim, velocity, seconds: float, body: bool = Fals
     return (n1 - n0) / seconds, (e1 - e0) / seconds, (u1 - u0) / seconds
 
 
+@pytest.mark.slow
 def test_a_velocity_target_is_flown_then_the_vehicle_stops_and_holds() -> None:
     sim = airborne(altitude=5.0)
     fly_velocity(sim, (1.5, 0.0, 0.0), 5.0)  # accelerate
@@ -63,6 +64,7 @@ def test_a_velocity_target_is_flown_then_the_vehicle_stops_and_holds() -> None:
     assert u2 == pytest.approx(5.0, abs=0.3)
 
 
+@pytest.mark.slow
 def test_a_heading_frame_velocity_goes_along_the_heading_and_a_down_velocity_climbs() -> None:
     sim = airborne(altitude=5.0)
     fw = sim.firmware
@@ -75,6 +77,7 @@ def test_a_heading_frame_velocity_goes_along_the_heading_and_a_down_velocity_cli
     assert vu == pytest.approx(0.5, abs=0.1)
 
 
+@pytest.mark.slow
 def test_the_horizontal_speed_is_limited_to_wpnav_speed() -> None:
     sim = airborne(altitude=5.0)
     fw = sim.firmware
@@ -84,6 +87,7 @@ def test_the_horizontal_speed_is_limited_to_wpnav_speed() -> None:
     assert vn == pytest.approx(limit, rel=0.1)  # not the 30 m/s asked for
 
 
+@pytest.mark.slow
 def test_velocity_targets_are_refused_outside_guided_on_the_ground_and_when_not_finite():
     sim = InProcessSim()
     fw = sim.firmware

@@ -155,6 +155,7 @@ def _two_process_flight(physics, firmware_link, log_dir: Path) -> int:
     return code
 
 
+@pytest.mark.slow
 def test_pipelined_flight_gives_byte_identical_truth_in_process_udp_and_shm(tmp_path) -> None:
     scripted = ScriptedFirmware()
     code = run_physics(WorldConfig(seed=11), InProcessLink(scripted), 6.0, tmp_path / "inproc",

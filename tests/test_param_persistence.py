@@ -250,6 +250,7 @@ def _stop(proc: subprocess.Popen) -> str:
     return out
 
 
+@pytest.mark.slow
 def test_parameters_survive_a_restart_params_override_and_wipe(tmp_path: Path) -> None:
     instance = free_instance(FIRST_INSTANCE)
     override = tmp_path / "override.parm"

@@ -133,6 +133,7 @@ def start_sitl(*args: str) -> tuple[subprocess.Popen, dict[str, int]]:
     return proc, children
 
 
+@pytest.mark.slow
 def test_sitl_paused_in_either_process_exits_0_with_the_same_truth(tmp_path: Path):
     """The whole `sitl` (no GCS: the vehicle waits on the ground), each process stopped
     3 s in turn: exit 0 and the truth of an unpaused run."""

@@ -121,6 +121,7 @@ def run_over_udp(log_dir, speedup):
     return code, scripted.firmware
 
 
+@pytest.mark.slow
 def test_lockstep_flight_is_byte_identical_across_transports_and_speedups(tmp_path):
     scripted = ScriptedFirmware()
     code = run_physics(WorldConfig(seed=11), InProcessLink(scripted), 8.0, tmp_path / "inproc")
@@ -136,6 +137,7 @@ def test_lockstep_flight_is_byte_identical_across_transports_and_speedups(tmp_pa
     assert float(last[3]) > 2.0  # it really took off: the comparison is of a flight
 
 
+@pytest.mark.slow
 def test_sensor_link_loss_lands_then_disarms():
     """The firmware's clock run on without frames (idle, in-process): the sensor-link
     failsafe switches to LAND and then disarms. (The firmware process never does this: a

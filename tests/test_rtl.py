@@ -23,6 +23,7 @@ def fly_away_and_rtl(**params: float):
     return sim, fw
 
 
+@pytest.mark.slow
 def test_rtl_climbs_returns_loiters_then_lands():
     sim, fw = fly_away_and_rtl(RTL_ALT=600, RTL_LOIT_TIME=3000, LAND_SPEED=100)
     assert sim.run_until(lambda s: fw.nav.rtl_stage == "loiter", 30.0)
@@ -35,6 +36,7 @@ def test_rtl_climbs_returns_loiters_then_lands():
     assert fw.modes.mode == Mode.RTL
 
 
+@pytest.mark.slow
 def test_rtl_alt_final_holds_instead_of_landing():
     sim, fw = fly_away_and_rtl(RTL_ALT=500, RTL_LOIT_TIME=0, RTL_ALT_FINAL=200)
     assert sim.run_until(lambda s: fw.nav.rtl_stage == "final", 30.0)
