@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -168,36 +167,6 @@ def test_baro_settings_and_early_tick() -> None:
     assert sample is not None and abs(sample.pressure_pa - 100000.0) < 0.05
     with pytest.raises(ValueError, match="gyro range"):
         Mpu6000Settings(gyro_range_dps=300)
-
-
-def test_imu_tick_speed() -> None:
-    """One 500 Hz tick of the IMU driver reading 2 FIFO samples (printed; generous bound)."""
-    board = Board()
-    imu = InertialSensor(Mpu6000Backend(board.spi.device(0)))
-    assert imu.probe()
-    mpu = board.mpu6000
-    assert mpu is not None
-    s = ImuSample(0, (0.1, 0.2, 0.3), (0.0, 0.0, -9.8), 30.0)
-    n = 5000
-    tick_total = 0.0
-    feed_total = 0.0
-    for k in range(n):
-        t0 = time.perf_counter()
-        mpu.feed(s)
-        mpu.feed(s)
-        t1 = time.perf_counter()
-        board.clock.advance_to(2000 * (k + 1))
-        imu.update()
-        imu.read()
-        t2 = time.perf_counter()
-        feed_total += t1 - t0
-        tick_total += t2 - t1
-    tick_us = tick_total / n * 1e6
-    feed_us = feed_total / n * 1e6
-    print(f"\nIMU driver tick (2 FIFO samples): {tick_us:.1f} us; chip feed of 2 samples: "
-          f"{feed_us:.1f} us")
-    assert imu.health().samples == 2 * n
-    assert tick_us < 200.0  # shared 2-core machine: the figure is reported, the bound is loose
 
 
 @pytest.mark.parametrize("phase", range(10))

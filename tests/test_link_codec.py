@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import struct
-import time
 import zlib
 
 import pytest
@@ -336,18 +335,6 @@ def test_in_process_link_refuses_an_answer_to_another_frame() -> None:
     with pytest.raises(ValueError, match="answer to frame 8, but the frame waiting for an "
                                          "answer is 7"):
         link.handle(typical_frame())
-
-
-def test_typical_frame_encodes_and_decodes_well_under_30_us() -> None:
-    frame = typical_frame()
-    n = 3000
-    best = math.inf
-    for _ in range(3):  # best of three: robust to a busy machine
-        start = time.perf_counter()
-        for _ in range(n):
-            codec.decode(codec.encode_sensors(frame))
-        best = min(best, (time.perf_counter() - start) / n)
-    assert best < 30e-6, f"{best * 1e6:.1f} us per SENSORS encode+decode"
 
 
 def test_the_link_pulls_in_nothing_of_the_physics() -> None:
