@@ -3,21 +3,29 @@
 ``start_vehicle(...)`` runs ``sitl --instance N --speedup X ...`` on a free instance number
 (30 and up, its TCP, link and API ports all free), waits for its READY line and returns the
 ports; every vehicle a test started is stopped with SIGTERM (its clean stop) afterwards.
-``pymavlink_link(...)`` opens a MAVLink 2 pymavlink connection as a ground station.
+``pymavlink_link(...)`` opens a MAVLink 2 pymavlink connection as a ground station, and
+``ground_link`` a recording one (GroundLink) that ``setup_hover`` flies to a GUIDED hover.
+``mavproxy(master)`` runs MAVProxy as its own process (MavproxyConsole; ``poll_until``,
+``arm_when_ready``); ``first_that`` waits on a MAVSDK subscription. The interop modules share
+these from here and import no test module.
 """
 
 from __future__ import annotations
 
+import asyncio
 import os
+import re
+import shutil
 import signal
 import socket
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import AsyncIterator, Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import pytest
 
@@ -36,6 +44,13 @@ READY_TIMEOUT_S = 60.0
 """Wall seconds a vehicle may take to print READY (a loaded 2-core machine)."""
 STOP_TIMEOUT_S = 10.0
 """Wall seconds a vehicle may take to stop after SIGTERM before it is killed."""
+WAIT_S = 30.0
+"""Wall seconds any one condition a client waits for may take (startup, arming checks, a
+landing)."""
+POLL_S = 0.25
+"""Wall seconds between two readings of a condition MAVProxy only shows when asked."""
+PREARM_CHECK_BIT = 0x10000000
+"""SYS_STATUS MAV_SYS_STATUS_PREARM_CHECK: pre-arm checks pass."""
 DEFAULT_SPEEDUP = "4"
 """Simulated seconds per wall second of the interop vehicles: about what this 2-core machine
 sustains with the clients running (it runs at ``max`` when it cannot keep up)."""
@@ -279,3 +294,169 @@ def ground_link() -> Iterator[Callable[[str, int], GroundLink]]:
     yield open_link
     for link in links:
         link.close()
+
+
+# --- a pymavlink ground station flying to a hover ---------------------------------------------
+
+
+def setup_hover(gcs: GroundLink, altitude_m: float = 5.0, attitude_interval_us: int = 20_000
+                ) -> None:
+    """GUIDED (once the EKF has a position), armed, climbed to ``altitude_m`` [m] and settled;
+    ATTITUDE every ``attitude_interval_us`` of simulated time, GLOBAL_POSITION_INT at 10 Hz,
+    SYS_STATUS and EKF_STATUS_REPORT at 5 Hz."""
+    ML = mavutil.mavlink
+    gcs.wait("HEARTBEAT", timeout=10.0)
+    for message_id, interval_us in ((ML.MAVLINK_MSG_ID_ATTITUDE, attitude_interval_us),
+                                    (ML.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 100_000),
+                                    (ML.MAVLINK_MSG_ID_SYS_STATUS, 200_000),
+                                    (ML.MAVLINK_MSG_ID_EKF_STATUS_REPORT, 200_000)):
+        assert gcs.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, message_id,
+                           interval_us).result == ML.MAV_RESULT_ACCEPTED
+    # GUIDED needs a position: wait for it on the vehicle's clock, however slow the machine.
+    gcs.wait("EKF_STATUS_REPORT", lambda m: m.flags & ML.EKF_POS_HORIZ_ABS, 60.0,
+             "with an absolute horizontal position")
+    assert gcs.command(ML.MAV_CMD_DO_SET_MODE, 1, 4).result == ML.MAV_RESULT_ACCEPTED
+    gcs.wait("SYS_STATUS",
+             lambda m: m.onboard_control_sensors_health & ML.MAV_SYS_STATUS_PREARM_CHECK, 30.0,
+             "ready to arm")
+    assert gcs.command(ML.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ML.MAV_RESULT_ACCEPTED
+    takeoff = gcs.command(ML.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude_m)
+    assert takeoff.result == ML.MAV_RESULT_ACCEPTED
+    gcs.wait("GLOBAL_POSITION_INT", lambda m: m.relative_alt > (altitude_m - 0.2) * 1000,
+             30.0, f"at {altitude_m:g} m")
+    gcs.wait("GLOBAL_POSITION_INT", lambda m: abs(m.vz) < 20, 30.0, "with |climb| < 0.2 m/s")
+
+
+# --- MAVProxy, as its own process ------------------------------------------------------------
+
+
+class MavproxyConsole:
+    """A running ``mavproxy.py``: commands in on stdin, console lines out."""
+
+    def __init__(self, master: str, work_dir: Path) -> None:
+        script = shutil.which("mavproxy.py", path=os.path.dirname(sys.executable))
+        if script is None:
+            pytest.fail("mavproxy.py is not installed in this environment (make setup "
+                        "installs it: pip install --no-deps MAVProxy)")
+        env = dict(os.environ, PYTHONUNBUFFERED="1", HOME=str(work_dir))
+        self.process = subprocess.Popen(
+            [sys.executable, script, f"--master={master}", f"--state-basedir={work_dir}"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            cwd=work_dir, env=env)
+        self.lines: list[str] = []
+        self._changed = threading.Condition()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in iter(self.process.stdout.readline, ""):
+            with self._changed:
+                self.lines.append(line.rstrip("\n"))
+                self._changed.notify_all()
+
+    def send(self, command: str) -> int:
+        """Type one command; returns the console position to search from for its effects."""
+        with self._changed:
+            mark = len(self.lines)
+        self.process.stdin.write(command + "\n")
+        self.process.stdin.flush()
+        return mark
+
+    def wait_for(self, pattern: str, since: int = 0, timeout: float = WAIT_S) -> re.Match:
+        """The first console line from position ``since`` on matching ``pattern`` (regex)."""
+        regex = re.compile(pattern)
+        deadline = time.monotonic() + timeout
+        index = since
+        with self._changed:
+            while True:
+                while index < len(self.lines):
+                    found = regex.search(self.lines[index])
+                    if found:
+                        return found
+                    index += 1
+                left = deadline - time.monotonic()
+                if left <= 0 or self.process.poll() is not None:
+                    tail = "\n".join(self.lines[-40:])
+                    pytest.fail(f"MAVProxy never printed /{pattern}/ in {timeout} s:\n{tail}")
+                self._changed.wait(min(left, 0.2))
+
+    def text(self, since: int = 0) -> str:
+        with self._changed:
+            return "\n".join(self.lines[since:])
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            try:
+                self.send("exit")
+                self.process.stdin.close()
+                self.process.wait(5)
+            except (OSError, subprocess.TimeoutExpired):
+                self.process.kill()
+                self.process.wait()
+
+
+@pytest.fixture
+def mavproxy(tmp_path: Path) -> Iterator:
+    consoles: list[MavproxyConsole] = []
+
+    def open_console(master: str) -> MavproxyConsole:
+        console = MavproxyConsole(master, tmp_path)
+        consoles.append(console)
+        return console
+
+    yield open_console
+    for console in consoles:
+        console.close()
+
+
+def poll_until(console: MavproxyConsole, command: str, pattern: str,
+               accept: Callable[[re.Match], bool], timeout: float = WAIT_S) -> re.Match:
+    """Give ``command`` again (every POLL_S) until its answer matches ``pattern`` and
+    ``accept(match)`` holds; MAVProxy's ``status`` and ``param show`` print what it last
+    heard, so the condition is re-read, not waited on."""
+    deadline = time.monotonic() + timeout
+    while True:
+        mark = console.send(command)
+        found = console.wait_for(pattern, mark, 10.0)
+        if accept(found):
+            return found
+        if time.monotonic() > deadline:
+            pytest.fail(f"'{command}' still answers {found.group(0)!r} after {timeout} s:\n"
+                        + console.text()[-3000:])
+        time.sleep(POLL_S)
+
+
+def arm_when_ready(console: MavproxyConsole) -> None:
+    """Wait until SYS_STATUS says "ready to fly" (the PREARM_CHECK health bit, what QGC shows;
+    set a few simulated seconds after boot: GPS fix, estimator settled), then ``arm throttle``."""
+    poll_until(console, "status SYS_STATUS",
+               r"SYS_STATUS \{.*onboard_control_sensors_health : (\d+)",
+               lambda m: bool(int(m.group(1)) & PREARM_CHECK_BIT))
+    mark = console.send("arm throttle")
+    console.wait_for(r"COMPONENT_ARM_DISARM: ACCEPTED", mark)
+    console.wait_for(r"\bARMED\b", mark)
+
+
+# --- MAVSDK ----------------------------------------------------------------------------------
+
+
+T = TypeVar("T")
+
+
+async def first_that(stream: AsyncIterator[T], accept: Callable[[T], bool], what: str,
+                     timeout: float = WAIT_S) -> T:
+    """The first item of a MAVSDK subscription that ``accept`` takes, within ``timeout`` s."""
+    last: list[T] = []
+
+    async def scan() -> T:
+        async for item in stream:
+            last[:] = [item]
+            if accept(item):
+                return item
+        raise AssertionError(f"{what}: the subscription ended")
+
+    try:
+        return await asyncio.wait_for(scan(), timeout)
+    except asyncio.TimeoutError:
+        pytest.fail(f"{what}: not within {timeout} s; last update: {last[0] if last else None}")
+    finally:
+        await stream.aclose()

@@ -15,7 +15,7 @@ import math
 import pytest
 
 from sitl.frames import euler_to_quat
-from tests.interop.conftest import GroundLink, VehicleStarter, mavutil
+from tests.interop.conftest import GroundLink, VehicleStarter, mavutil, setup_hover
 
 pytestmark = pytest.mark.interop
 
@@ -28,30 +28,6 @@ LEVEL_S = 1.0
 STEP_S = 2.5
 STEADY_S = 1.0
 TYPE_MASK_IGNORE_RATES = 0b111
-
-
-def setup_hover(gcs: GroundLink) -> None:
-    """GUIDED, armed, climbed to 5 m and settled."""
-    gcs.wait("HEARTBEAT", timeout=10.0)
-    for message_id, interval_us in ((ML.MAVLINK_MSG_ID_ATTITUDE, ATTITUDE_INTERVAL_US),
-                                    (ML.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 100_000),
-                                    (ML.MAVLINK_MSG_ID_SYS_STATUS, 200_000),
-                                    (ML.MAVLINK_MSG_ID_EKF_STATUS_REPORT, 200_000)):
-        assert gcs.command(ML.MAV_CMD_SET_MESSAGE_INTERVAL, message_id,
-                           interval_us).result == ML.MAV_RESULT_ACCEPTED
-    # GUIDED needs a position: wait for it on the vehicle's clock, however slow the machine.
-    gcs.wait("EKF_STATUS_REPORT", lambda m: m.flags & ML.EKF_POS_HORIZ_ABS, 60.0,
-             "with an absolute horizontal position")
-    assert gcs.command(ML.MAV_CMD_DO_SET_MODE, 1, 4).result == ML.MAV_RESULT_ACCEPTED
-    gcs.wait("SYS_STATUS",
-             lambda m: m.onboard_control_sensors_health & ML.MAV_SYS_STATUS_PREARM_CHECK, 30.0,
-             "ready to arm")
-    assert gcs.command(ML.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ML.MAV_RESULT_ACCEPTED
-    takeoff = gcs.command(ML.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, TAKEOFF_ALT_M)
-    assert takeoff.result == ML.MAV_RESULT_ACCEPTED
-    gcs.wait("GLOBAL_POSITION_INT", lambda m: m.relative_alt > (TAKEOFF_ALT_M - 0.2) * 1000,
-             30.0, "at 5 m")
-    gcs.wait("GLOBAL_POSITION_INT", lambda m: abs(m.vz) < 20, 30.0, "with |climb| < 0.2 m/s")
 
 
 def fly_roll(gcs: GroundLink, roll_deg: float, yaw: float, seconds: float
@@ -86,7 +62,7 @@ def crossing_time(samples: list[tuple[float, float]], level: float) -> float:
 def test_roll_step_15_deg(start_vehicle: VehicleStarter, ground_link) -> None:
     vehicle = start_vehicle()
     gcs = ground_link(f"tcp:127.0.0.1:{vehicle.tcp_port}", vehicle.sysid)
-    setup_hover(gcs)
+    setup_hover(gcs, TAKEOFF_ALT_M, ATTITUDE_INTERVAL_US)
     yaw = gcs.wait("ATTITUDE").yaw
     level = fly_roll(gcs, 0.0, yaw, LEVEL_S)
     step = fly_roll(gcs, STEP_DEG, yaw, STEP_S)

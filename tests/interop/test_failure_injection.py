@@ -10,8 +10,15 @@ import asyncio
 
 import pytest
 
-from tests.interop.conftest import RunningVehicle, VehicleStarter
-from tests.interop.test_mavproxy import MavproxyConsole, arm_when_ready, poll_until
+from tests.interop.conftest import (
+    WAIT_S,
+    MavproxyConsole,
+    RunningVehicle,
+    VehicleStarter,
+    arm_when_ready,
+    first_that,
+    poll_until,
+)
 
 mavsdk = pytest.importorskip("mavsdk", reason="make setup installs the interop clients")
 
@@ -27,8 +34,6 @@ from mavsdk.asyncio.plugins.failure import (  # noqa: E402
 from mavsdk.asyncio.plugins.param import ParamAsync  # noqa: E402
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode  # noqa: E402
-
-from tests.interop.test_mavsdk import WAIT_S, first_that  # noqa: E402
 
 pytestmark = pytest.mark.interop
 

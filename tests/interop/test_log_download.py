@@ -11,13 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from tests.interop.conftest import VehicleStarter
-from tests.interop.test_mavproxy import mavproxy, poll_until  # noqa: F401 - the fixture
+from tests.interop.conftest import VehicleStarter, poll_until
 
 pytestmark = pytest.mark.interop
 
 
-def test_mavproxy_log_list_and_download(start_vehicle: VehicleStarter, mavproxy,  # noqa: F811
+def test_mavproxy_log_list_and_download(start_vehicle: VehicleStarter, mavproxy,
                                         tmp_path: Path) -> None:
     params = tmp_path / "log.parm"
     params.write_text("LOG_DISARMED 1\n")

@@ -12,12 +12,12 @@ from __future__ import annotations
 import asyncio
 import math
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator
 from typing import TypeVar
 
 import pytest
 
-from tests.interop.conftest import RunningVehicle, VehicleStarter
+from tests.interop.conftest import WAIT_S, RunningVehicle, VehicleStarter, first_that
 
 mavsdk = pytest.importorskip("mavsdk", reason="make setup installs the interop clients")
 
@@ -32,8 +32,6 @@ from mavsdk.plugins.telemetry import FlightMode  # noqa: E402
 
 pytestmark = pytest.mark.interop
 
-WAIT_S = 30.0
-"""Wall seconds any one condition may take."""
 TAKEOFF_ALT_M = 5.0
 OFFBOARD_ROLL_DEG = 10.0
 HOVER_THRUST = 0.5
@@ -41,26 +39,6 @@ HOVER_THRUST = 0.5
 METRES_PER_DEG_LAT = 111_320.0
 
 T = TypeVar("T")
-
-
-async def first_that(stream: AsyncIterator[T], accept: Callable[[T], bool], what: str,
-                     timeout: float = WAIT_S) -> T:
-    """The first item of a MAVSDK subscription that ``accept`` takes, within ``timeout`` s."""
-    last: list[T] = []
-
-    async def scan() -> T:
-        async for item in stream:
-            last[:] = [item]
-            if accept(item):
-                return item
-        raise AssertionError(f"{what}: the subscription ended")
-
-    try:
-        return await asyncio.wait_for(scan(), timeout)
-    except asyncio.TimeoutError:
-        pytest.fail(f"{what}: not within {timeout} s; last update: {last[0] if last else None}")
-    finally:
-        await stream.aclose()
 
 
 async def samples_for(stream: AsyncIterator[T], seconds: float) -> list[T]:

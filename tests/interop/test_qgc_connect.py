@@ -117,10 +117,9 @@ def mission_lists(gcs: GroundLink) -> None:
         gcs.mav.mission_request_list_send(gcs.target, 1, mission_type)
         count = gcs.wait("MISSION_COUNT", lambda m, t=mission_type: m.mission_type == t,
                          ACK_TIMEOUT_S, f"of mission_type {mission_type}")
-        assert count.count >= 0
+        assert count.count == 0  # a fresh vehicle: no mission, fence or rally points stored
         assert (count.target_system, count.target_component) == (255, 190)
-        if count.count == 0:
-            gcs.mav.mission_ack_send(gcs.target, 1, ML.MAV_MISSION_ACCEPTED, mission_type)
+        gcs.mav.mission_ack_send(gcs.target, 1, ML.MAV_MISSION_ACCEPTED, mission_type)
 
 
 def streams(gcs: GroundLink) -> None:

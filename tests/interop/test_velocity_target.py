@@ -10,8 +10,7 @@ import math
 
 import pytest
 
-from tests.interop.conftest import GroundLink, VehicleStarter, mavutil
-from tests.interop.test_attitude_tracking import setup_hover
+from tests.interop.conftest import GroundLink, VehicleStarter, mavutil, setup_hover
 
 pytestmark = pytest.mark.interop
 
