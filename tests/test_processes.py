@@ -1,7 +1,8 @@
 """The two-process vehicle: the `sitl` launcher, `sitl physics`, `firmware-emul`, supervision,
 lockstep determinism across transports and speedups, and the sensor-link failsafe.
 
-Instances 20 and up keep these tests off the default ports of a vehicle a developer runs.
+Each test takes the first free instance from 20 (gcs_tools.pytest_plugin.free_instance), off
+the default ports of a vehicle a developer runs and of vehicles other test runs started.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import pytest
 
 from firmware_emul.firmware import Firmware
 from firmware_emul.vehicle.modes import Mode
+from gcs_tools.pytest_plugin import free_instance
 from sitl.compiled import build_mode
 from sitl.link.inprocess import InProcessLink
 from sitl.link.udp import UdpFirmwareLink, UdpPhysicsLink
@@ -24,6 +26,7 @@ from sitl.physics.world import WorldConfig
 from tests.rigs import launcher_children, wait_gone
 
 SITL = [sys.executable, "-m", "sitl"]
+FIRST_INSTANCE = 20
 
 
 def start_vehicle(*args: str) -> subprocess.Popen:
@@ -41,13 +44,14 @@ def read_ready(proc: subprocess.Popen, timeout: float = 30.0) -> str:
 
 
 def test_ready_line_instance_ports_duration_and_logs(tmp_path):
-    proc = start_vehicle("--instance", "21", "--speedup", "max", "--duration", "2",
+    n = free_instance(FIRST_INSTANCE)
+    proc = start_vehicle("--instance", str(n), "--speedup", "max", "--duration", "2",
                          "--log", str(tmp_path))
     ready = read_ready(proc)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
-    assert ready == ("READY sysid=22 udp=127.0.0.1:14550,127.0.0.1:14561 tcp=127.0.0.1:5970 "
-                     f"build={build_mode()}")
+    assert ready == (f"READY sysid={n + 1} udp=127.0.0.1:14550,127.0.0.1:{14540 + n} "
+                     f"tcp=127.0.0.1:{5760 + 10 * n} build={build_mode()}")
     assert "READY" not in out  # exactly one READY line
     truth = (tmp_path / "truth.csv").read_text().splitlines()
     assert truth[0] == "t,x,y,z,vx,vy,vz,phi,theta,psi,wx,wy,wz,w1,w2,w3,w4"
@@ -57,7 +61,7 @@ def test_ready_line_instance_ports_duration_and_logs(tmp_path):
 
 @pytest.mark.parametrize("victim", ["physics", "firmware"])
 def test_killing_either_process_stops_the_other_and_names_it(victim):
-    proc = start_vehicle("--instance", "22" if victim == "physics" else "23")
+    proc = start_vehicle("--instance", str(free_instance(FIRST_INSTANCE)))
     read_ready(proc)
     kids = launcher_children(proc.pid)
     assert set(kids) == {"physics", "firmware"}
@@ -69,7 +73,7 @@ def test_killing_either_process_stops_the_other_and_names_it(victim):
 
 
 def test_sigterm_stops_both_cleanly():
-    proc = start_vehicle("--instance", "24")
+    proc = start_vehicle("--instance", str(free_instance(FIRST_INSTANCE)))
     read_ready(proc)
     kids = launcher_children(proc.pid)
     proc.send_signal(signal.SIGTERM)
@@ -163,30 +167,32 @@ def test_sensor_link_loss_lands_then_disarms():
 
 
 def test_physics_and_firmware_run_as_separate_commands(tmp_path):
-    physics = subprocess.Popen([*SITL, "physics", "--instance", "25", "--speedup", "max",
+    n = free_instance(FIRST_INSTANCE)
+    physics = subprocess.Popen([*SITL, "physics", "--instance", str(n), "--speedup", "max",
                                 "--duration", "1", "--log", str(tmp_path)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    firmware = subprocess.Popen([sys.executable, "-m", "firmware_emul", "--instance", "25"],
+    firmware = subprocess.Popen([sys.executable, "-m", "firmware_emul", "--instance", str(n)],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     f_out, f_err = firmware.communicate(timeout=60)
     p_out, p_err = physics.communicate(timeout=60)
     assert physics.returncode == 0, p_err
     assert firmware.returncode == 0, f_err
-    assert f_out.startswith("READY sysid=26 ")
+    assert f_out.startswith(f"READY sysid={n + 1} ")
     assert "said bye" in f_err and "duration 1.0 s reached" in f_err
     assert len((tmp_path / "truth.csv").read_text().splitlines()) == 102
 
 
 def test_firmware_without_a_physics_says_so_and_exits_3():
-    done = subprocess.run([sys.executable, "-m", "firmware_emul", "--instance", "26",
+    n = free_instance(FIRST_INSTANCE)
+    done = subprocess.run([sys.executable, "-m", "firmware_emul", "--instance", str(n),
                            "--connect-timeout", "0.5"], capture_output=True, text=True,
                           timeout=60)
     assert done.returncode == 3
-    assert "physics at 127.0.0.1:9262 silent for 0.5 s" in done.stderr
+    assert f"physics at 127.0.0.1:{9002 + 10 * n} silent for 0.5 s" in done.stderr
 
 
 def test_a_hangup_of_the_launcher_stops_both_children():
-    proc = start_vehicle("--instance", "27")
+    proc = start_vehicle("--instance", str(free_instance(FIRST_INSTANCE)))
     read_ready(proc)
     kids = launcher_children(proc.pid)
     proc.send_signal(signal.SIGHUP)
@@ -196,7 +202,7 @@ def test_a_hangup_of_the_launcher_stops_both_children():
 
 
 def test_children_die_with_a_killed_launcher():
-    proc = start_vehicle("--instance", "28")
+    proc = start_vehicle("--instance", str(free_instance(FIRST_INSTANCE)))
     read_ready(proc)
     kids = launcher_children(proc.pid)
     proc.kill()
