@@ -74,7 +74,8 @@ class Lines:
 
 def scripted_flight(log_dir: Path, paused: str | None) -> tuple[bytes, str, str]:
     """`sitl physics --speedup max --duration 10` and the scripted firmware process (takeoff
-    at 3 s), the ``paused`` one ("physics" / "firmware") stopped for PAUSE_S in the climb;
+    at 3 s), the ``paused`` one ("physics" / "firmware") stopped for PAUSE_S as soon as the
+    takeoff line is read (a wall-clock delay there could outlast the flight on a fast machine);
     return truth.csv and both processes' stderr."""
     instance = free_instance()
     physics = subprocess.Popen(
@@ -89,8 +90,7 @@ def scripted_flight(log_dir: Path, paused: str | None) -> tuple[bytes, str, str]
         out = Lines(firmware.stdout)
         line = out.wait_for("scripted:")
         assert line.endswith("done"), line
-        if paused is not None:
-            time.sleep(0.2)  # into the climb (about 1.4 s of flight at 7x real time)
+        if paused is not None:  # at once: the climb has begun, and 7 s of the flight remain
             pause((physics if paused == "physics" else firmware).pid)
         _, f_err = firmware.communicate(timeout=120)
         _, p_err = physics.communicate(timeout=120)
@@ -137,7 +137,8 @@ def start_sitl(*args: str) -> tuple[subprocess.Popen, dict[str, int]]:
 def test_sitl_paused_in_either_process_exits_0_with_the_same_truth(tmp_path: Path):
     """The whole `sitl` (no GCS: the vehicle waits on the ground), each process stopped
     3 s in turn: exit 0 and the truth of an unpaused run."""
-    common = ("--speedup", "max", "--duration", "8", "--seed", "3")
+    # 20 s simulated: still running when the first pause comes, even compiled on a quiet machine
+    common = ("--speedup", "max", "--duration", "20", "--seed", "3")
     done = subprocess.run([*SITL, "--instance", str(free_instance()), *common,
                            "--log", str(tmp_path / "unpaused")],
                           capture_output=True, text=True, timeout=120)
@@ -153,7 +154,7 @@ def test_sitl_paused_in_either_process_exits_0_with_the_same_truth(tmp_path: Pat
             proc.wait()
     assert proc.returncode == 0, err
     reference = (tmp_path / "unpaused" / "truth.csv").read_bytes()
-    assert len(reference.splitlines()) == 802
+    assert len(reference.splitlines()) == 2002  # header, t = 0 .. 20 s every 10 ms
     assert (tmp_path / "paused" / "truth.csv").read_bytes() == reference
 
 
