@@ -22,7 +22,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import AsyncIterator, Callable, Iterator
+from collections.abc import AsyncIterator, Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TypeVar
@@ -54,6 +54,12 @@ PREARM_CHECK_BIT = 0x10000000
 DEFAULT_SPEEDUP = "4"
 """Simulated seconds per wall second of the interop vehicles: about what this 2-core machine
 sustains with the clients running (it runs at ``max`` when it cannot keep up)."""
+DEFAULT_PARAMS: Mapping[str, float] = {"DISARM_DELAY": 0}
+"""Parameters every interop vehicle boots with (``--params``) unless a test gives its own. A
+client arms, then takes off in a later command, and the vehicle's clock runs on between the
+two at DEFAULT_SPEEDUP: the default DISARM_DELAY of 10 s would be 2.5 s of wall time, which a
+slow client on a loaded machine can outlast (the vehicle disarms and refuses the takeoff).
+With 0 an armed vehicle waits on the ground; landings still disarm on touchdown."""
 
 
 @dataclass(frozen=True)
@@ -133,10 +139,14 @@ def _candidate_instances() -> Iterator[int]:
 
 
 def _launch(tmp_dir: Path, instance: int, out_ports: tuple[int, ...], speedup: str,
-            extra: tuple[str, ...]) -> RunningVehicle | None:
-    """Start ``sitl`` on ``instance``; None when it ended before READY (ports taken meanwhile)."""
+            params: Mapping[str, float], extra: tuple[str, ...]) -> RunningVehicle | None:
+    """Start ``sitl`` on ``instance`` with ``params`` (a --params file); None when it ended
+    before READY (ports taken meanwhile)."""
     log_path = tmp_dir / f"sitl-{instance}.log"
+    params_path = tmp_dir / f"test-{instance}.parm"
+    params_path.write_text("".join(f"{name} {value}\n" for name, value in params.items()))
     argv = [sys.executable, "-m", "sitl", "--instance", str(instance), "--speedup", speedup,
+            "--params", str(params_path),
             *(a for p in out_ports for a in ("--out", f"udp:127.0.0.1:{p}")),
             "--dataflash-dir", str(tmp_dir / f"logs-{instance}"), *extra]
     with open(log_path, "w") as log:
@@ -184,18 +194,20 @@ VehicleStarter = Callable[..., RunningVehicle]
 
 @pytest.fixture
 def start_vehicle(tmp_path: Path) -> Iterator[VehicleStarter]:
-    """``start_vehicle(outs=0, speedup=DEFAULT_SPEEDUP, extra=())`` starts a vehicle on a free
-    instance with ``outs`` extra UDP outs on free ports; all are stopped after the test."""
+    """``start_vehicle(outs=0, speedup=DEFAULT_SPEEDUP, params=DEFAULT_PARAMS, extra=())``
+    starts a vehicle on a free instance with ``outs`` extra UDP outs on free ports, booted with
+    ``params``; all are stopped after the test."""
     started: list[RunningVehicle] = []
 
     def start(outs: int = 0, speedup: str = DEFAULT_SPEEDUP,
+              params: Mapping[str, float] = DEFAULT_PARAMS,
               extra: tuple[str, ...] = ()) -> RunningVehicle:
         failed: list[Path] = []
         for instance in _candidate_instances():
             if not instance_ports_free(instance):
                 continue
             out_ports = tuple(free_udp_port() for _ in range(outs))
-            vehicle = _launch(tmp_path, instance, out_ports, speedup, tuple(extra))
+            vehicle = _launch(tmp_path, instance, out_ports, speedup, params, tuple(extra))
             if vehicle is not None:
                 started.append(vehicle)
                 return vehicle

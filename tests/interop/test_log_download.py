@@ -18,10 +18,8 @@ pytestmark = pytest.mark.interop
 
 def test_mavproxy_log_list_and_download(start_vehicle: VehicleStarter, mavproxy,
                                         tmp_path: Path) -> None:
-    params = tmp_path / "log.parm"
-    params.write_text("LOG_DISARMED 1\n")
     onboard = tmp_path / "onboard-logs"
-    vehicle = start_vehicle(extra=("--params", str(params), "--dataflash-dir", str(onboard)))
+    vehicle = start_vehicle(params={"LOG_DISARMED": 1}, extra=("--dataflash-dir", str(onboard)))
     console = mavproxy(f"tcp:127.0.0.1:{vehicle.tcp_port}")
     console.wait_for(rf"online system {vehicle.sysid}\b")
     console.wait_for(r"Received (\d+) parameters")
