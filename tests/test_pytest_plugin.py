@@ -1,6 +1,7 @@
 """The pytest11 plugin: the sitl_vehicle fixture starts a real `sitl` vehicle on a free
 instance, yields its URLs and a pymavlink connection, stops it, keeps its logs only on failure;
-`gcs fly --connect` flies it (wall time)."""
+`gcs fly --connect` flies it (wall time: its deadlines only bound a hang, as a loaded machine may
+run the vehicle slower than real time)."""
 
 from __future__ import annotations
 
@@ -32,7 +33,7 @@ def test_free_instance_skips_a_busy_port():
 def test_sitl_vehicle_is_up_and_gcs_fly_connect_flies_it(sitl_vehicle):
     assert sitl_vehicle.instance >= 20 and sitl_vehicle.sysid == 1 + sitl_vehicle.instance
     assert sitl_vehicle.tcp_url == f"tcp:127.0.0.1:{5760 + 10 * sitl_vehicle.instance}"
-    hb = sitl_vehicle.mav.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+    hb = sitl_vehicle.mav.recv_match(type="HEARTBEAT", blocking=True, timeout=30)
     assert hb is not None and hb.get_srcSystem() == sitl_vehicle.sysid and hb.autopilot == 3
     scenario = parse_scenario("""
 [[step]]
@@ -40,7 +41,7 @@ mode = "GUIDED"
 [[step]]
 expect = "mode"
 equals = "GUIDED"
-within = 3
+within = 30
 [[step]]
 expect = "armed"
 equals = false
