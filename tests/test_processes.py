@@ -29,12 +29,13 @@ SITL = [sys.executable, "-m", "sitl"]
 FIRST_INSTANCE = 20
 
 
-def start_vehicle(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([*SITL, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+LAUNCH_TRIES = 3
+"""Starts of `sitl` that may find their instance taken meanwhile (another test run beside
+this one started a vehicle there between the look and the start)."""
 
 
 def read_ready(proc: subprocess.Popen, timeout: float = 30.0) -> str:
+    """The first stdout line of ``proc`` ("" when it ended without one)."""
     result: list[str] = []
     reader = threading.Thread(target=lambda: result.append(proc.stdout.readline()), daemon=True)
     reader.start()
@@ -43,11 +44,23 @@ def read_ready(proc: subprocess.Popen, timeout: float = 30.0) -> str:
     return result[0].strip()
 
 
+def start_vehicle(*args: str) -> tuple[subprocess.Popen, int, str]:
+    """`sitl --instance N *args` on the first free instance N from FIRST_INSTANCE; the process,
+    N and its READY line."""
+    for _ in range(LAUNCH_TRIES):
+        n = free_instance(FIRST_INSTANCE)
+        proc = subprocess.Popen([*SITL, "--instance", str(n), *args], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        ready = read_ready(proc)
+        if ready:
+            return proc, n, ready
+        _, err = proc.communicate(timeout=30)
+        assert f"instance {n} is in use" in err, err
+    raise AssertionError(f"every instance tried was taken before sitl started {LAUNCH_TRIES} times")
+
+
 def test_ready_line_instance_ports_duration_and_logs(tmp_path):
-    n = free_instance(FIRST_INSTANCE)
-    proc = start_vehicle("--instance", str(n), "--speedup", "max", "--duration", "2",
-                         "--log", str(tmp_path))
-    ready = read_ready(proc)
+    proc, n, ready = start_vehicle("--speedup", "max", "--duration", "2", "--log", str(tmp_path))
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     assert ready == (f"READY sysid={n + 1} udp=127.0.0.1:14550,127.0.0.1:{14540 + n} "
@@ -61,8 +74,7 @@ def test_ready_line_instance_ports_duration_and_logs(tmp_path):
 
 @pytest.mark.parametrize("victim", ["physics", "firmware"])
 def test_killing_either_process_stops_the_other_and_names_it(victim):
-    proc = start_vehicle("--instance", str(free_instance(FIRST_INSTANCE)))
-    read_ready(proc)
+    proc, _, _ = start_vehicle()
     kids = launcher_children(proc.pid)
     assert set(kids) == {"physics", "firmware"}
     os.kill(kids[victim], signal.SIGKILL)
@@ -73,8 +85,7 @@ def test_killing_either_process_stops_the_other_and_names_it(victim):
 
 
 def test_sigterm_stops_both_cleanly():
-    proc = start_vehicle("--instance", str(free_instance(FIRST_INSTANCE)))
-    read_ready(proc)
+    proc, _, _ = start_vehicle()
     kids = launcher_children(proc.pid)
     proc.send_signal(signal.SIGTERM)
     proc.communicate(timeout=30)
@@ -192,8 +203,7 @@ def test_firmware_without_a_physics_says_so_and_exits_3():
 
 
 def test_a_hangup_of_the_launcher_stops_both_children():
-    proc = start_vehicle("--instance", str(free_instance(FIRST_INSTANCE)))
-    read_ready(proc)
+    proc, _, _ = start_vehicle()
     kids = launcher_children(proc.pid)
     proc.send_signal(signal.SIGHUP)
     proc.communicate(timeout=30)
@@ -202,8 +212,7 @@ def test_a_hangup_of_the_launcher_stops_both_children():
 
 
 def test_children_die_with_a_killed_launcher():
-    proc = start_vehicle("--instance", str(free_instance(FIRST_INSTANCE)))
-    read_ready(proc)
+    proc, _, _ = start_vehicle()
     kids = launcher_children(proc.pid)
     proc.kill()
     proc.wait(10)
