@@ -23,8 +23,6 @@ from gcs_tools.client.telemetry import COPTER_MODES, Telemetry, mode_name, mode_
 from gcs_tools.missionfiles import parse_plan, read_mission
 from gcs_tools.pytest_plugin import free_instance
 
-INSTANCE = str(free_instance(64))  # the shared vehicle's instance: the first free one from 64
-
 
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
@@ -32,10 +30,26 @@ def free_udp_port() -> int:
         return sock.getsockname()[1]
 
 
+def first_line(proc: subprocess.Popen, timeout: float) -> str:
+    """The first line ``proc`` writes on stdout within ``timeout`` wall seconds ("" if none)."""
+    line: list[str] = []
+    reader = threading.Thread(target=lambda: line.append(proc.stdout.readline()), daemon=True)
+    reader.start()
+    reader.join(timeout)
+    return line[0] if line else ""
+
+
+FIRST_INSTANCE = 64  #: the shared vehicle runs on the first free instance from here
+LAUNCH_TRIES = 3
+"""Starts of the shared vehicle that may find their instance taken meanwhile (another test run
+beside this one started a vehicle there between the look and the start)."""
+
+
 @pytest.fixture(scope="module")
-def url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    """A vehicle at speedup 5 sending to udpin:127.0.0.1:PORT, in a temporary working
-    directory (its parameter store starts empty).
+def vehicle(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, int]]:
+    """(url, sysid) of a vehicle at speedup 5 sending to udpin:127.0.0.1:PORT, in a temporary
+    working directory (its parameter store starts empty), on the first free instance from
+    FIRST_INSTANCE.
 
     Each step of a test is its own `gcs` process, and the vehicle's clock runs on while the next
     one starts (slowly, on a loaded machine), so nothing the vehicle does by itself after a
@@ -44,17 +58,23 @@ def url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     port = free_udp_port()
     work_dir = tmp_path_factory.mktemp("sitl")
     (work_dir / "steps.parm").write_text("DISARM_DELAY 0\n")
-    proc = subprocess.Popen([sys.executable, "-m", "sitl", "--instance", INSTANCE, "--speedup",
-                             "5", "--out", f"udp:127.0.0.1:{port}", "--params", "steps.parm"],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                            cwd=work_dir)
-    ready: list[str] = []
-    reader = threading.Thread(target=lambda: ready.append(proc.stdout.readline()), daemon=True)
-    reader.start()
-    reader.join(30)
+    for _ in range(LAUNCH_TRIES):
+        instance = free_instance(FIRST_INSTANCE)
+        with open(work_dir / "sitl.err", "w") as err:
+            proc = subprocess.Popen([sys.executable, "-m", "sitl", "--instance", str(instance),
+                                     "--speedup", "5", "--out", f"udp:127.0.0.1:{port}",
+                                     "--params", "steps.parm"],
+                                    stdout=subprocess.PIPE, stderr=err, text=True, cwd=work_dir)
+        if first_line(proc, 30.0).startswith("READY"):
+            break
+        proc.kill()
+        proc.wait()
+        said = (work_dir / "sitl.err").read_text()
+        assert f"instance {instance} is in use" in said, f"no READY line from sitl: {said}"
+    else:
+        raise AssertionError(f"the instance was taken before sitl started {LAUNCH_TRIES} times")
     try:
-        assert ready and ready[0].startswith("READY"), "no READY line from sitl"
-        yield f"udpin:127.0.0.1:{port}"
+        yield f"udpin:127.0.0.1:{port}", 1 + instance
     finally:
         proc.terminate()
         try:
@@ -62,6 +82,18 @@ def url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+@pytest.fixture
+def url(vehicle: tuple[str, int]) -> str:
+    """Where the shared vehicle is (udpin:127.0.0.1:PORT)."""
+    return vehicle[0]
+
+
+@pytest.fixture
+def sysid(vehicle: tuple[str, int]) -> int:
+    """The shared vehicle's MAVLink system id."""
+    return vehicle[1]
 
 
 def gcs(*args: str, url: str | None = None, timeout: float = 90.0
@@ -118,12 +150,12 @@ def test_no_heartbeat_is_a_clear_message_and_exit_1():
 
 
 @pytest.mark.slow
-def test_flight_refused_arm_guided_arm_takeoff_watch_goto_attitude_land(url):
+def test_flight_refused_arm_guided_arm_takeoff_watch_goto_attitude_land(url, sysid):
     assert ok("rtl", url=url) == "mode RTL\n"  # on the ground: a mode change only
     assert ok("mode", "LAND", url=url) == "mode LAND\n"
     refused = gcs("arm", url=url)
     assert refused.returncode == 1
-    assert refused.stderr == (f"gcs: vehicle sysid {1 + int(INSTANCE)} on {url}\n"
+    assert refused.stderr == (f"gcs: vehicle sysid {sysid} on {url}\n"
                               "gcs: arm refused: FAILED: Arm: Mode not armable\n")
 
     assert ok("mode", "guided", url=url) == "mode GUIDED\n"
@@ -156,7 +188,7 @@ def test_flight_refused_arm_guided_arm_takeoff_watch_goto_attitude_land(url):
 
 
 @pytest.mark.slow
-def test_sysid_chooses_among_vehicles_sharing_a_port(url, tmp_path):
+def test_sysid_chooses_among_vehicles_sharing_a_port(url, vehicle, tmp_path):
     """A second vehicle sends to the same UDP port: --sysid talks to either, and each `gcs`
     says which vehicle it talks to."""
     other = free_instance(55)
@@ -166,7 +198,7 @@ def test_sysid_chooses_among_vehicles_sharing_a_port(url, tmp_path):
                             stderr=subprocess.DEVNULL, text=True, cwd=tmp_path)
     try:
         assert proc.stdout.readline().startswith("READY")
-        for sysid in (1 + int(INSTANCE), 1 + other):
+        for sysid in (vehicle[1], 1 + other):
             done = gcs("--sysid", str(sysid), "param", "get", "SYSID_THISMAV", url=url)
             assert done.returncode == 0, done.stderr
             assert done.stdout == f"SYSID_THISMAV {sysid}\n"
@@ -336,7 +368,7 @@ def test_parm_parsing_and_its_errors():
 
 
 @pytest.mark.slow
-def test_fail_injects_and_clears_a_failure_through_the_sim_parameters(url):
+def test_fail_injects_and_clears_a_failure_through_the_sim_parameters(url, sysid):
     assert ok("fail", "baro", "off", url=url) == "BARO: failure OFF injected\n"
     assert ok("param", "get", "SIM_BARO_DISABLE", url=url).split()[-1] == "1"
     assert ok("fail", "BARO", "OK", url=url) == "BARO: failure cleared\n"
@@ -348,5 +380,5 @@ def test_fail_injects_and_clears_a_failure_through_the_sim_parameters(url):
     refused = gcs("fail", "GPS", "GARBAGE", url=url)
     assert refused.returncode == 1
     said, reason = refused.stderr.splitlines()[:2]
-    assert said == f"gcs: vehicle sysid {1 + int(INSTANCE)} on {url}"
+    assert said == f"gcs: vehicle sysid {sysid} on {url}"
     assert reason.startswith("gcs: inject failure GPS GARBAGE refused: UNSUPPORTED")
