@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -277,33 +277,6 @@ class VehicleSpec:
     turbulence_w20_mps: float = 0.0
     gusts: tuple[DiscreteGust, ...] = ()
     impulses: tuple[Impulse, ...] = ()
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Pickled (a sweep sends its scenario to the workers) with the sitl records as
-        (class, field values): the compiled build's frozen records cannot be unpickled
-        themselves (unpickling assigns their fields)."""
-        values = {f.name: getattr(self, f.name) for f in fields(self)}
-        records = (_as_call(values.pop("home")),
-                   tuple(_as_call(g) for g in values.pop("gusts")),
-                   tuple(_as_call(i) for i in values.pop("impulses")))
-        return _vehicle_spec, (values, *records)
-
-
-def _as_call(record: Any) -> tuple[type, tuple[Any, ...]]:
-    """A frozen dataclass record as (its class, its field values in order)."""
-    return type(record), tuple(getattr(record, f.name) for f in fields(record))
-
-
-def _vehicle_spec(values: dict[str, Any], home: tuple[type, tuple[Any, ...]],
-                  gusts: tuple[tuple[type, tuple[Any, ...]], ...],
-                  impulses: tuple[tuple[type, tuple[Any, ...]], ...]) -> VehicleSpec:
-    """The VehicleSpec of VehicleSpec.__reduce__."""
-    def make(call: tuple[type, tuple[Any, ...]]) -> Any:
-        cls, args = call
-        return cls(*args)
-
-    return VehicleSpec(**values, home=make(home), gusts=tuple(map(make, gusts)),
-                       impulses=tuple(map(make, impulses)))
 
 
 @dataclass(frozen=True)

@@ -81,6 +81,11 @@ class Home:
     alt_msl_m: float
     heading_deg: float = 0.0
 
+    def __reduce__(self) -> tuple[type[Home], tuple[float, float, float, float]]:
+        """Pickled as its constructor call (a sweep sends it to its workers): compiled, a
+        frozen record cannot be restored field by field."""
+        return Home, (self.lat_deg, self.lon_deg, self.alt_msl_m, self.heading_deg)
+
     def __post_init__(self) -> None:
         _check_lat_lon("Home", self.lat_deg, self.lon_deg)
         low, high = ALT_MSL_RANGE_M

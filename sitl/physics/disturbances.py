@@ -37,6 +37,11 @@ class Impulse:
     force_n: Vec3 = _ZERO
     torque_nm: Vec3 = _ZERO
 
+    def __reduce__(self) -> tuple[type[Impulse], tuple[float, float, Vec3, Vec3]]:
+        """Pickled as its constructor call (a sweep sends it to its workers): compiled, a
+        frozen record cannot be restored field by field."""
+        return Impulse, (self.start_s, self.duration_s, self.force_n, self.torque_nm)
+
     def __post_init__(self) -> None:
         if not (math.isfinite(self.start_s) and self.start_s >= 0.0):
             raise ValueError(f"impulse start {self.start_s!r} s is not a finite number >= 0")

@@ -280,6 +280,11 @@ class DiscreteGust:
     duration_s: float
     amplitude_nwu: Vec3
 
+    def __reduce__(self) -> tuple[type[DiscreteGust], tuple[float, float, Vec3]]:
+        """Pickled as its constructor call (a sweep sends it to its workers): compiled, a
+        frozen record cannot be restored field by field."""
+        return DiscreteGust, (self.start_s, self.duration_s, self.amplitude_nwu)
+
     def __post_init__(self) -> None:
         if not (math.isfinite(self.start_s) and self.start_s >= 0.0):
             raise ValueError(f"gust start {self.start_s!r} s is not a finite number >= 0")
