@@ -340,7 +340,7 @@ def _simstate(mav: MAVLink, t: Telemetry, now_us: int) -> MAVLinkMessage | None:
 def _vibration(mav: MAVLink, t: Telemetry, now_us: int) -> MAVLinkMessage:
     """VIBRATION of the one IMU: levels [m/s^2] and its clipping count as clipping_0 (1 and 2
     are the absent second and third IMU's, 0)."""
-    vx, vy, vz = (v if math.isfinite(v) else 0.0 for v in t.vibration)
+    vx, vy, vz = [v if math.isfinite(v) else 0.0 for v in t.vibration]
     clip = _int(t.accel_clipping, 0, 2**32 - 1)
     return mav.vibration_encode(max(0, t.t_us), vx, vy, vz, clip, 0, 0)
 
