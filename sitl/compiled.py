@@ -119,6 +119,7 @@ HOT_MODULES: tuple[str, ...] = (
     "firmware_emul.telemetry",
     "firmware_emul.commands",
     "firmware_emul.firmware",
+    "firmware_emul.mavlink.context",
     "firmware_emul.mavlink.heartbeat",
     "firmware_emul.mavlink.streams",
     "firmware_emul.mavlink.server",

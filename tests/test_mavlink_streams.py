@@ -171,10 +171,10 @@ def test_geofence_bits_follow_the_fence(rig: Rig) -> None:
 
 def test_the_same_statustext_twice_in_one_tick_is_sent_once(rig: Rig) -> None:
     rig.clear()
-    rig.server.now_us = rig.now_us
-    rig.server.statustext(4, "Mode change to BRAKE failed: not implemented")
-    rig.server.statustext(2, "Mode change to BRAKE failed: not implemented")
-    rig.server.statustext(4, "another text")
+    rig.server.clock.now_us = rig.now_us
+    rig.server.outbox.statustext(4, "Mode change to BRAKE failed: not implemented")
+    rig.server.outbox.statustext(2, "Mode change to BRAKE failed: not implemented")
+    rig.server.outbox.statustext(4, "another text")
     rig.drain()
     texts = [m.text for m in rig.received if m.get_type() == "STATUSTEXT"]
     assert texts == ["Mode change to BRAKE failed: not implemented", "another text"]

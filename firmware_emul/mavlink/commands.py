@@ -12,23 +12,18 @@ run again.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
+from firmware_emul.mavlink.context import Clock, Handler, Outbox, Source, TelemetryCache
 from firmware_emul.mavlink.dialect import MAVLinkMessage, mavlink2
-from firmware_emul.mavlink.heartbeat import (
-    MAV_AUTOPILOT_ARDUPILOTMEGA,
-    MAV_TYPE_QUADROTOR,
-    heartbeat_base_mode,
-)
 from firmware_emul.mavlink.streams import ABSENT_SENSOR_MESSAGES, NAMES_BY_ID
-from firmware_emul.vehicle.params import ParamError
+from firmware_emul.vehicle.param_storage import ParamStorage
+from firmware_emul.vehicle.params import ParamError, ParamStore
 from firmware_emul.vehicle.sim_params import TYPE_NAMES, UNIT_NAMES, failure_params
-from firmware_emul.vehicle_api import CommandOutcome, Result
-
-if TYPE_CHECKING:
-    from firmware_emul.mavlink.server import Handler, MavlinkServer, Source
+from firmware_emul.vehicle_api import CommandOutcome, Result, Telemetry, VehicleApi
 
 # MAV_CMD numbers
 CMD_NAV_RETURN_TO_LAUNCH = 20
@@ -112,6 +107,39 @@ class CommandRequest:
     is_int: bool
 
 
+class Identity(Protocol):
+    """What commands need of the heartbeat module (heartbeat.HeartbeatService)."""
+
+    def heartbeat(self, telemetry: Telemetry) -> MAVLinkMessage: ...
+
+    def send_heartbeat(self) -> None: ...
+
+    def autopilot_version(self) -> MAVLinkMessage: ...
+
+
+class MessageRates(Protocol):
+    """What commands need of the streams module (streams.StreamService)."""
+
+    def interval_us(self, link_index: int, name: str) -> int: ...
+
+    def set_message_interval(self, link_index: int, message_id: int,
+                             interval_us: int) -> Result: ...
+
+    def build(self, name: str) -> MAVLinkMessage | None: ...
+
+
+class MissionProgress(Protocol):
+    """What commands need of the missions module (missions.MissionService)."""
+
+    def announce_current(self, seq: int) -> None: ...
+
+
+class ParamAnnouncer(Protocol):
+    """What commands need of the parameter module (params.ParamService)."""
+
+    def param_value(self, index: int) -> MAVLinkMessage: ...
+
+
 def _denied(reason: str) -> CommandOutcome:
     return CommandOutcome(Result.DENIED, reason)
 
@@ -121,23 +149,53 @@ def _ok_int(value: float, lo: int, hi: int) -> bool:
 
 
 class CommandService:
-    """COMMAND_LONG / COMMAND_INT / SET_MODE and the setpoint messages."""
+    """COMMAND_LONG / COMMAND_INT / SET_MODE and the setpoint messages.
 
-    def __init__(self, server: MavlinkServer) -> None:
-        self._server = server
+    Args:
+        outbox: where the COMMAND_ACKs, the replies and the refusals' STATUSTEXT go
+        telemetry: the snapshot (home, altitude; renewed after an arm or mode change)
+        vehicle: runs the commands and takes the setpoints
+        params: the parameters MAV_CMD_INJECT_FAILURE sets
+        storage: the stored parameters MAV_CMD_PREFLIGHT_STORAGE erases (None: none kept)
+        identity: HEARTBEAT and AUTOPILOT_VERSION on request, a HEARTBEAT after a change
+        rates: the streams' intervals (SET/GET_MESSAGE_INTERVAL) and builders
+            (REQUEST_MESSAGE)
+        missions: announces the current mission item after DO_SET_MISSION_CURRENT
+        param_values: the PARAM_VALUE of each parameter an injected failure set
+        sysid: our system id (MANUAL_CONTROL's target)
+        clock: the update's simulated time (the duplicate-command window)
+        stats: the server's counters
+    """
+
+    def __init__(self, outbox: Outbox, telemetry: TelemetryCache, vehicle: VehicleApi,
+                 params: ParamStore, storage: ParamStorage | None, identity: Identity,
+                 rates: MessageRates, missions: MissionProgress, param_values: ParamAnnouncer,
+                 sysid: int, clock: Clock, stats: Counter[str]) -> None:
+        self._outbox = outbox
+        self._telemetry = telemetry
+        self._vehicle = vehicle
+        self._params = params
+        self._storage = storage
+        self._identity = identity
+        self._rates = rates
+        self._missions = missions
+        self._param_values = param_values
+        self._sysid = sysid
+        self._clock = clock
+        self._stats = stats
         self._last_results: dict[tuple[int, int, int, int], tuple[int, int]] = {}
         self._table: dict[int, Callable[[CommandRequest, Source], CommandOutcome]] = {
             CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
             CMD_DO_SET_MODE: self._set_mode,
             CMD_NAV_TAKEOFF: self._takeoff,
-            CMD_NAV_LAND: lambda r, s: self._server.vehicle.land(),
-            CMD_NAV_RETURN_TO_LAUNCH: lambda r, s: self._server.vehicle.return_to_launch(),
+            CMD_NAV_LAND: lambda r, s: self._vehicle.land(),
+            CMD_NAV_RETURN_TO_LAUNCH: lambda r, s: self._vehicle.return_to_launch(),
             CMD_DO_REPOSITION: self._reposition,
             CMD_CONDITION_YAW: self._condition_yaw,
             CMD_DO_SET_ROI_LOCATION: self._set_roi_location,
             CMD_DO_SET_ROI: self._set_roi_location,
-            CMD_DO_SET_ROI_NONE: lambda r, s: self._server.vehicle.set_roi(None, None),
-            CMD_DO_LAND_START: lambda r, s: self._server.vehicle.start_landing_sequence(),
+            CMD_DO_SET_ROI_NONE: lambda r, s: self._vehicle.set_roi(None, None),
+            CMD_DO_LAND_START: lambda r, s: self._vehicle.start_landing_sequence(),
             CMD_DO_CHANGE_SPEED: self._change_speed,
             CMD_MISSION_START: self._mission_start,
             CMD_DO_SET_HOME: self._set_home,
@@ -184,38 +242,38 @@ class CommandService:
         key = (source.link, source.sysid, source.compid, request.command)
         previous = self._last_results.get(key)
         if (request.confirmation > 0 and previous is not None
-                and self._server.now_us - previous[1] <= DUPLICATE_WINDOW_US):
-            self._server.stats["command_duplicate"] += 1
+                and self._clock.now_us - previous[1] <= DUPLICATE_WINDOW_US):
+            self._stats["command_duplicate"] += 1
             self._ack(request.command, previous[0], source)
             return
         handler = self._table.get(request.command)
         if handler is None:
-            self._server.stats["command_unsupported"] += 1
+            self._stats["command_unsupported"] += 1
             outcome = CommandOutcome(Result.UNSUPPORTED)
         else:
             outcome = handler(request, source)
-        self._last_results[key] = (int(outcome.result), self._server.now_us)
+        self._last_results[key] = (int(outcome.result), self._clock.now_us)
         self._ack(request.command, int(outcome.result), source)
         if not outcome.ok and outcome.reason:
             severity = 2 if request.command == CMD_COMPONENT_ARM_DISARM else 4
-            self._server.statustext(severity, outcome.reason)
+            self._outbox.statustext(severity, outcome.reason)
         if outcome.result == Result.DENIED:
-            self._server.stats["command_denied"] += 1
+            self._stats["command_denied"] += 1
         for message, target in self._after_ack:
-            self._server.send(message, target)
+            self._outbox.send(message, target)
         self._after_ack.clear()
 
     def _ack(self, command: int, result: int, source: Source) -> None:
-        self._server.send(self._server.mav.command_ack_encode(
+        self._outbox.send(self._outbox.mav.command_ack_encode(
             command, result, 0, 0, source.sysid, source.compid), source)
 
     # --- the commands -------------------------------------------------------------------
     def _arm_disarm(self, r: CommandRequest, source: Source) -> CommandOutcome:
         p1, p2 = r.params[0], r.params[1]
         if p1 == 1.0:
-            outcome = self._server.vehicle.arm(force=p2 == FORCE_ARM_MAGIC)
+            outcome = self._vehicle.arm(force=p2 == FORCE_ARM_MAGIC)
         elif p1 == 0.0:
-            outcome = self._server.vehicle.disarm(force=p2 == FORCE_DISARM_MAGIC)
+            outcome = self._vehicle.disarm(force=p2 == FORCE_DISARM_MAGIC)
         else:
             return _denied(f"Arm: param1 must be 1 (arm) or 0 (disarm), got {p1!r}")
         if outcome.ok:
@@ -231,22 +289,22 @@ class CommandService:
         return self._change_mode(int(p2))
 
     def _change_mode(self, mode: int) -> CommandOutcome:
-        outcome = self._server.vehicle.set_mode(mode)
+        outcome = self._vehicle.set_mode(mode)
         if outcome.ok:
             self._state_changed()
         return outcome
 
     def _state_changed(self) -> None:
         """Arm state or mode changed: a fresh snapshot and an extra HEARTBEAT now."""
-        self._server._telemetry = None
-        self._server.heartbeat.send_heartbeat()
+        self._telemetry.invalidate()
+        self._identity.send_heartbeat()
 
     def _takeoff(self, r: CommandRequest, source: Source) -> CommandOutcome:
         altitude = r.params[6]
         if not (math.isfinite(altitude) and 0.0 < altitude <= MAX_TAKEOFF_ALT_M):
             return _denied(f"Takeoff: altitude must be in (0, {MAX_TAKEOFF_ALT_M:g}] m, "
                            f"got {altitude!r}")
-        return self._server.vehicle.takeoff(altitude)
+        return self._vehicle.takeoff(altitude)
 
     def _relative_alt(self, frame: int, altitude: float) -> float | None:
         """Altitude above home [m] of a command altitude in ``frame``; None if impossible."""
@@ -255,7 +313,7 @@ class CommandService:
         if frame in GLOBAL_FRAMES_RELATIVE:
             return altitude
         if frame in GLOBAL_FRAMES_MSL:
-            home = self._server.telemetry().home
+            home = self._telemetry.get().home
             return None if home is None else altitude - home[2]
         return None
 
@@ -268,7 +326,7 @@ class CommandService:
             return _denied(f"Reposition: unsupported frame {r.frame}")
         relative: float | None
         if math.isnan(alt):
-            relative = self._server.telemetry().relative_alt_m
+            relative = self._telemetry.get().relative_alt_m
             relative = relative if math.isfinite(relative) else None
         else:
             relative = self._relative_alt(r.frame, alt)
@@ -277,7 +335,7 @@ class CommandService:
         flags = r.params[1]
         change_mode = (math.isfinite(flags) and 0 <= flags < 2**31
                        and bool(int(flags) & MAV_DO_REPOSITION_FLAGS_CHANGE_MODE))
-        return self._server.vehicle.reposition(lat, lon, relative, change_mode)
+        return self._vehicle.reposition(lat, lon, relative, change_mode)
 
     def _condition_yaw(self, r: CommandRequest, source: Source) -> CommandOutcome:
         """CONDITION_YAW: p1 heading [deg, 0..360], p2 rate [deg/s] (0 or NaN: the default),
@@ -295,7 +353,7 @@ class CommandService:
         if relative not in (0.0, 1.0):
             return _denied(f"Yaw: param4 must be 0 (absolute) or 1 (relative), got {relative!r}")
         turn = -1 if direction < 0.0 else 1 if direction > 0.0 else 0
-        return self._server.vehicle.condition_yaw(angle, rate, turn, relative == 1.0)
+        return self._vehicle.condition_yaw(angle, rate, turn, relative == 1.0)
 
     def _set_roi_location(self, r: CommandRequest, source: Source) -> CommandOutcome:
         """DO_SET_ROI_LOCATION / DO_SET_ROI: p5, p6 the point [deg]; lat = lon = 0 switches
@@ -305,8 +363,8 @@ class CommandService:
                 and abs(lon) <= 180.0):
             return _denied(f"ROI: bad latitude/longitude {lat!r}, {lon!r}")
         if lat == 0.0 and lon == 0.0:
-            return self._server.vehicle.set_roi(None, None)
-        return self._server.vehicle.set_roi(lat, lon)
+            return self._vehicle.set_roi(None, None)
+        return self._vehicle.set_roi(lat, lon)
 
     def _change_speed(self, r: CommandRequest, source: Source) -> CommandOutcome:
         speed = r.params[1]
@@ -314,7 +372,7 @@ class CommandService:
             return CommandOutcome(Result.ACCEPTED)
         if not (math.isfinite(speed) and 0.0 < speed <= MAX_SPEED_MPS):
             return _denied(f"Speed: must be in (0, {MAX_SPEED_MPS:g}] m/s, got {speed!r}")
-        return self._server.vehicle.change_speed(speed)
+        return self._vehicle.change_speed(speed)
 
     def _mission_start(self, r: CommandRequest, source: Source) -> CommandOutcome:
         first = r.params[0]
@@ -322,24 +380,24 @@ class CommandService:
             first = 0.0
         if not _ok_int(first, 0, 65535):
             return _denied(f"Mission start: bad first item {first!r}")
-        return self._server.vehicle.mission_start(int(first))
+        return self._vehicle.mission_start(int(first))
 
     def _set_home(self, r: CommandRequest, source: Source) -> CommandOutcome:
         if r.params[0] == 1.0:
-            return self._server.vehicle.set_home(None, None, None)
+            return self._vehicle.set_home(None, None, None)
         lat, lon, alt = r.params[4], r.params[5], r.params[6]
         if not (math.isfinite(lat) and math.isfinite(lon) and math.isfinite(alt)
                 and abs(lat) <= 90.0 and abs(lon) <= 180.0 and -1000.0 <= alt <= 20_000.0):
             return _denied(f"Set home: bad location {lat!r}, {lon!r}, {alt!r}")
-        return self._server.vehicle.set_home(lat, lon, alt)
+        return self._vehicle.set_home(lat, lon, alt)
 
     def _set_mission_current(self, r: CommandRequest, source: Source) -> CommandOutcome:
         seq = r.params[0]
         if not _ok_int(seq, 0, 65535):
             return _denied(f"Mission: bad item number {seq!r}")
-        outcome = self._server.vehicle.set_mission_current(int(seq))
+        outcome = self._vehicle.set_mission_current(int(seq))
         if outcome.ok:
-            self._server.missions.announce_current(int(seq))
+            self._missions.announce_current(int(seq))
         return outcome
 
     def _set_message_interval(self, r: CommandRequest, source: Source) -> CommandOutcome:
@@ -348,7 +406,7 @@ class CommandService:
             return _denied(f"Message interval: bad id/interval {message_id!r}, {interval!r}")
         if int(message_id) in ABSENT_SENSOR_MESSAGES:
             return CommandOutcome(Result.FAILED, ABSENT_SENSOR_MESSAGES[int(message_id)])
-        return CommandOutcome(self._server.streams.set_message_interval(
+        return CommandOutcome(self._rates.set_message_interval(
             source.link, int(message_id), int(interval)))
 
     def _get_message_interval(self, r: CommandRequest, source: Source) -> CommandOutcome:
@@ -359,10 +417,10 @@ class CommandService:
         if number == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
             interval = 1_000_000
         elif number in NAMES_BY_ID:
-            interval = self._server.streams.interval_us(source.link, NAMES_BY_ID[number]) or -1
+            interval = self._rates.interval_us(source.link, NAMES_BY_ID[number]) or -1
         else:
             interval = 0
-        self._after_ack.append((self._server.mav.message_interval_encode(number, interval),
+        self._after_ack.append((self._outbox.mav.message_interval_encode(number, interval),
                                 source))
         return CommandOutcome(Result.ACCEPTED)
 
@@ -374,28 +432,21 @@ class CommandService:
         if number == MSG_ID_AUTOPILOT_VERSION:
             return self._request_capabilities(r, source)
         if number == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
-            self._after_ack.append((self._heartbeat_message(), source))
+            self._after_ack.append((self._identity.heartbeat(self._telemetry.get()), source))
             return CommandOutcome(Result.ACCEPTED)
         if number in ABSENT_SENSOR_MESSAGES:
             return CommandOutcome(Result.FAILED, ABSENT_SENSOR_MESSAGES[number])
         name = NAMES_BY_ID.get(number)
         if name is None:
             return CommandOutcome(Result.UNSUPPORTED)
-        message = self._server.streams.build(name)
+        message = self._rates.build(name)
         if message is None:
             return CommandOutcome(Result.FAILED)
         self._after_ack.append((message, source))
         return CommandOutcome(Result.ACCEPTED)
 
-    def _heartbeat_message(self) -> MAVLinkMessage:
-        t = self._server.telemetry()
-        return self._server.mav.heartbeat_encode(
-            MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_ARDUPILOTMEGA,
-            heartbeat_base_mode(t.custom_mode, t.armed), max(0, t.custom_mode),
-            max(0, t.system_status))
-
     def _request_capabilities(self, r: CommandRequest, source: Source) -> CommandOutcome:
-        self._after_ack.append((self._server.heartbeat.autopilot_version(), source))
+        self._after_ack.append((self._identity.autopilot_version(), source))
         return CommandOutcome(Result.ACCEPTED)
 
     def _unsupported(self, r: CommandRequest, source: Source) -> CommandOutcome:
@@ -407,14 +458,14 @@ class CommandService:
         if r.params[0] not in STORAGE_RESET_ACTIONS:
             return _denied(f"Storage: action {r.params[0]:g} refused: parameters are stored on "
                            "every PARAM_SET; 2 resets them to the defaults")
-        storage = self._server.param_storage
+        storage = self._storage
         if storage is None:
             return CommandOutcome(Result.FAILED, "Storage: this vehicle stores no parameters")
         try:
             storage.erase()
         except OSError as exc:
             return CommandOutcome(Result.FAILED, f"Storage: cannot erase: {exc.strerror}")
-        self._server.statustext(MAV_SEVERITY_WARNING, "All parameters reset, reboot board")
+        self._outbox.statustext(MAV_SEVERITY_WARNING, "All parameters reset, reboot board")
         return CommandOutcome(Result.ACCEPTED)
 
     def _reboot(self, r: CommandRequest, source: Source) -> CommandOutcome:
@@ -422,7 +473,7 @@ class CommandService:
         if action == 0.0 or math.isnan(action):
             return CommandOutcome(Result.ACCEPTED)
         if action in REBOOT_ACTIONS:
-            outcome = self._server.vehicle.reboot()
+            outcome = self._vehicle.reboot()
             if outcome.ok:
                 self._state_changed()
             return outcome
@@ -438,7 +489,7 @@ class CommandService:
         if not (_ok_int(unit, 0, 255) and _ok_int(kind, 0, 255) and _ok_int(instance, 0, 255)):
             return _denied(f"Inject failure: unit {unit!r}, type {kind!r}, instance "
                            f"{instance!r} must be small integers")
-        store = self._server.params
+        store = self._params
         values = failure_params(int(unit), int(kind), int(instance), store.values())
         if values is None:
             name = (f"{UNIT_NAMES.get(int(unit), f'unit {int(unit)}')} "
@@ -449,7 +500,7 @@ class CommandService:
         except ParamError as exc:  # the table's values are in range; a guard, not a path
             return CommandOutcome(Result.FAILED, f"Inject failure: {exc}")
         for name in values:  # every link learns the new values, as after a PARAM_SET
-            self._after_ack.append((self._server.param_protocol.param_value(
+            self._after_ack.append((self._param_values.param_value(
                 store.index_of(name)), None))
         return CommandOutcome(Result.ACCEPTED)
 
@@ -463,7 +514,7 @@ class CommandService:
             outcome = self._change_mode(m.custom_mode)
         self._ack(MSG_ID_SET_MODE, int(outcome.result), source)
         if not outcome.ok and outcome.reason:
-            self._server.statustext(4, outcome.reason)
+            self._outbox.statustext(4, outcome.reason)
 
     # --- setpoints ----------------------------------------------------------------------
     def _on_set_attitude_target(self, m: MAVLinkMessage, source: Source) -> None:
@@ -473,7 +524,7 @@ class CommandService:
             q = tuple(float(v) for v in m.q)
             norm = math.sqrt(sum(v * v for v in q)) if all(math.isfinite(v) for v in q) else -1.0
             if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
-                self._server.stats["attitude_target_bad_quaternion"] += 1
+                self._stats["attitude_target_bad_quaternion"] += 1
                 return
             quaternion = (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
         rates: tuple[float, float, float] | None = None
@@ -483,20 +534,20 @@ class CommandService:
                 0.0 if mask & bit else value
                 for bit, value in zip((1, 2, 4), given, strict=True))
             if not all(math.isfinite(v) for v in rates):  # type: ignore[union-attr]
-                self._server.stats["attitude_target_non_finite"] += 1
+                self._stats["attitude_target_non_finite"] += 1
                 return
         thrust = 0.5
         if not mask & ATT_IGNORE_THRUST:
             thrust = m.thrust
             if not (math.isfinite(thrust) and 0.0 <= thrust <= 1.0):
-                self._server.stats["attitude_target_bad_thrust"] += 1
+                self._stats["attitude_target_bad_thrust"] += 1
                 return
         if quaternion is None and rates is None:
-            self._server.stats["attitude_target_empty"] += 1
+            self._stats["attitude_target_empty"] += 1
             return
-        outcome = self._server.vehicle.set_attitude_target(quaternion, rates, thrust)
+        outcome = self._vehicle.set_attitude_target(quaternion, rates, thrust)
         if not outcome.ok:
-            self._server.stats["attitude_target_refused"] += 1
+            self._stats["attitude_target_refused"] += 1
 
     @staticmethod
     def _velocity_only(type_mask: int) -> bool:
@@ -508,73 +559,73 @@ class CommandService:
         yaw = None if m.type_mask & POS_IGNORE_YAW else m.yaw
         values = (m.vx, m.vy, m.vz) + (() if yaw is None else (yaw,))
         if not all(math.isfinite(v) and abs(v) <= 1e6 for v in values):
-            self._server.stats["position_target_out_of_range"] += 1
+            self._stats["position_target_out_of_range"] += 1
             return
-        outcome = self._server.vehicle.set_velocity_target_ned(m.vx, m.vy, m.vz, yaw,
+        outcome = self._vehicle.set_velocity_target_ned(m.vx, m.vy, m.vz, yaw,
                                                                heading_frame)
         if not outcome.ok:
-            self._server.stats["velocity_target_refused"] += 1
+            self._stats["velocity_target_refused"] += 1
 
     def _on_position_target_local(self, m: MAVLinkMessage, source: Source) -> None:
         frame = m.coordinate_frame
         if self._velocity_only(m.type_mask):
             if frame not in VELOCITY_FRAMES_EARTH + VELOCITY_FRAMES_HEADING:
-                self._server.stats["position_target_unsupported_frame"] += 1
+                self._stats["position_target_unsupported_frame"] += 1
                 return
             self._velocity_target(m, frame in VELOCITY_FRAMES_HEADING)
             return
         if frame != MAV_FRAME_LOCAL_NED:
-            self._server.stats["position_target_unsupported_frame"] += 1
+            self._stats["position_target_unsupported_frame"] += 1
             return
         if m.type_mask & POS_IGNORE_XYZ:
-            self._server.stats["position_target_unsupported_mask"] += 1
+            self._stats["position_target_unsupported_mask"] += 1
             return
         yaw = None if m.type_mask & POS_IGNORE_YAW else m.yaw
         values = (m.x, m.y, m.z) + (() if yaw is None else (yaw,))
         if not all(math.isfinite(v) and abs(v) <= 1e6 for v in values):
-            self._server.stats["position_target_out_of_range"] += 1
+            self._stats["position_target_out_of_range"] += 1
             return
-        outcome = self._server.vehicle.set_position_target_ned(m.x, m.y, m.z, yaw)
+        outcome = self._vehicle.set_position_target_ned(m.x, m.y, m.z, yaw)
         if not outcome.ok:
-            self._server.stats["position_target_refused"] += 1
+            self._stats["position_target_refused"] += 1
 
     def _on_position_target_global(self, m: MAVLinkMessage, source: Source) -> None:
         if m.coordinate_frame not in GLOBAL_FRAMES_RELATIVE + GLOBAL_FRAMES_MSL:
-            self._server.stats["position_target_unsupported_frame"] += 1
+            self._stats["position_target_unsupported_frame"] += 1
             return
         if self._velocity_only(m.type_mask):
             self._velocity_target(m, False)  # velocities of a global target are north/east/down
             return
         if m.type_mask & POS_IGNORE_XYZ:
-            self._server.stats["position_target_unsupported_mask"] += 1
+            self._stats["position_target_unsupported_mask"] += 1
             return
         lat, lon = m.lat_int * 1e-7, m.lon_int * 1e-7
         if abs(lat) > 90.0 or abs(lon) > 180.0:
-            self._server.stats["position_target_out_of_range"] += 1
+            self._stats["position_target_out_of_range"] += 1
             return
         relative = self._relative_alt(m.coordinate_frame, m.alt)
         if relative is None:
-            self._server.stats["position_target_out_of_range"] += 1
+            self._stats["position_target_out_of_range"] += 1
             return
-        outcome = self._server.vehicle.reposition(lat, lon, relative)
+        outcome = self._vehicle.reposition(lat, lon, relative)
         if not outcome.ok:
-            self._server.stats["position_target_refused"] += 1
+            self._stats["position_target_refused"] += 1
 
     def _on_manual_control(self, m: MAVLinkMessage, source: Source) -> None:
-        if m.target not in (0, self._server.sysid):
-            self._server.stats["wrong_target"] += 1
+        if m.target not in (0, self._sysid):
+            self._stats["wrong_target"] += 1
             return
         limit = MANUAL_AXIS_LIMIT
         if not (abs(m.x) <= limit and abs(m.y) <= limit and abs(m.r) <= limit
                 and 0 <= m.z <= limit):
-            self._server.stats["manual_control_out_of_range"] += 1
+            self._stats["manual_control_out_of_range"] += 1
             return
-        self._server.vehicle.manual_control(m.x / limit, m.y / limit, m.z / limit, m.r / limit)
+        self._vehicle.manual_control(m.x / limit, m.y / limit, m.z / limit, m.r / limit)
 
     def _on_rc_override(self, m: MAVLinkMessage, source: Source) -> None:
         channels = tuple(getattr(m, f"chan{n}_raw") for n in range(1, 9))
         low, high = RC_PWM_RANGE
         if not all(c in RC_RELEASE or low <= c <= high for c in channels):
-            self._server.stats["rc_override_out_of_range"] += 1
+            self._stats["rc_override_out_of_range"] += 1
             return
-        self._server.vehicle.rc_override(channels)
+        self._vehicle.rc_override(channels)

@@ -17,12 +17,10 @@ AUTOPILOT_VERSION does not advertise MAV_PROTOCOL_CAPABILITY_FTP.
 from __future__ import annotations
 
 import struct
-from typing import TYPE_CHECKING
+from collections import Counter
 
+from firmware_emul.mavlink.context import Handler, Outbox, Source
 from firmware_emul.mavlink.dialect import MAVLinkMessage
-
-if TYPE_CHECKING:
-    from firmware_emul.mavlink.server import Handler, MavlinkServer, Source
 
 OP_ACK = 128
 OP_NAK = 129
@@ -45,10 +43,16 @@ def ftp_reply(seq: int, session: int, opcode: int, req_opcode: int,
 
 
 class FtpService:
-    """Answers FILE_TRANSFER_PROTOCOL requests with NAKs (no files)."""
+    """Answers FILE_TRANSFER_PROTOCOL requests with NAKs (no files).
 
-    def __init__(self, server: MavlinkServer) -> None:
-        self._server = server
+    Args:
+        outbox: where the replies go
+        stats: the server's counters
+    """
+
+    def __init__(self, outbox: Outbox, stats: Counter[str]) -> None:
+        self._outbox = outbox
+        self._stats = stats
 
     def handlers(self) -> dict[str, Handler]:
         return {"FILE_TRANSFER_PROTOCOL": self._on_ftp}
@@ -56,11 +60,11 @@ class FtpService:
     def _on_ftp(self, message: MAVLinkMessage, source: Source) -> None:
         payload = bytes(message.payload)
         if len(payload) < _HEADER.size:
-            self._server.stats["ftp_short_payload"] += 1
+            self._stats["ftp_short_payload"] += 1
             return
         seq, session, opcode = _HEADER.unpack_from(payload)[:3]
         if opcode in (OP_ACK, OP_NAK):
-            self._server.stats["ftp_reply_received"] += 1
+            self._stats["ftp_reply_received"] += 1
             return
         if opcode == OP_RESET_SESSIONS:
             reply = ftp_reply(seq, session, OP_ACK, opcode)
@@ -70,5 +74,5 @@ class FtpService:
             reply = ftp_reply(seq, session, OP_NAK, opcode, bytes([ERR_FILE_NOT_FOUND]))
         else:
             reply = ftp_reply(seq, session, OP_NAK, opcode, bytes([ERR_UNKNOWN_COMMAND]))
-        self._server.send(self._server.mav.file_transfer_protocol_encode(
+        self._outbox.send(self._outbox.mav.file_transfer_protocol_encode(
             0, source.sysid, source.compid, reply), source)

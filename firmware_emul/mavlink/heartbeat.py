@@ -14,14 +14,17 @@ conventions this vehicle follows.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections import Counter
+from collections.abc import Callable
 
+from firmware_emul.mavlink.context import Clock, Handler, Outbox, Source, TelemetryCache
 from firmware_emul.mavlink.dialect import MAVLinkMessage, mavlink2
 from firmware_emul.vehicle.modes import base_mode
 from firmware_emul.vehicle_api import Telemetry
 
-if TYPE_CHECKING:
-    from firmware_emul.mavlink.server import Handler, MavlinkServer, Source
+GcsHeartbeatSink = Callable[[int, int], None]
+"""Told (GCS system id, simulated time [us]) of every GCS heartbeat (VehicleApi.gcs_heartbeat:
+the GCS failsafe)."""
 
 HEARTBEAT_PERIOD_US = 1_000_000
 """HEARTBEAT every 1 s of simulated time."""
@@ -64,14 +67,30 @@ def heartbeat_base_mode(custom_mode: int, armed: bool) -> int:
 
 
 class HeartbeatService:
-    """HEARTBEAT scheduling, AUTOPILOT_VERSION, and GCS heartbeat intake."""
+    """HEARTBEAT scheduling, AUTOPILOT_VERSION, and GCS heartbeat intake.
 
-    def __init__(self, server: MavlinkServer) -> None:
-        self._server = server
+    Args:
+        outbox: where HEARTBEAT goes (every link)
+        telemetry: the snapshot HEARTBEAT reports; watched for arm and mode changes
+        gcs_heartbeat: told of every GCS heartbeat (the vehicle's GCS failsafe)
+        sysid: our system id (a HEARTBEAT from it is another vehicle's echo; the uid)
+        clock: the update's simulated time
+        stats: the server's counters
+    """
+
+    def __init__(self, outbox: Outbox, telemetry: TelemetryCache,
+                 gcs_heartbeat: GcsHeartbeatSink, sysid: int, clock: Clock,
+                 stats: Counter[str]) -> None:
+        self._outbox = outbox
+        self._telemetry = telemetry
+        self._gcs_heartbeat = gcs_heartbeat
+        self._sysid = sysid
+        self._clock = clock
+        self._stats = stats
         self._due_us = 0
         self._last_state: tuple[bool, int] | None = None
         self.sent = 0
-        server.observe_telemetry(self._observe)
+        telemetry.observe(self._observe)
 
     def handlers(self) -> dict[str, Handler]:
         return {"HEARTBEAT": self._on_heartbeat}
@@ -83,16 +102,19 @@ class HeartbeatService:
             if self._due_us <= now_us:
                 self._due_us = now_us + HEARTBEAT_PERIOD_US
 
-    def send_heartbeat(self) -> None:
-        """Send one HEARTBEAT on every link now."""
-        telemetry = self._server.telemetry()
-        self._last_state = (telemetry.armed, telemetry.custom_mode)
+    def heartbeat(self, telemetry: Telemetry) -> MAVLinkMessage:
+        """HEARTBEAT of a telemetry snapshot (a mode or status out of range reads 0)."""
         custom_mode = telemetry.custom_mode if 0 <= telemetry.custom_mode <= 0xFFFFFFFF else 0
         system_status = telemetry.system_status if 0 <= telemetry.system_status <= 8 else 0
-        message = self._server.mav.heartbeat_encode(
+        return self._outbox.mav.heartbeat_encode(
             MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_ARDUPILOTMEGA,
             heartbeat_base_mode(custom_mode, telemetry.armed), custom_mode, system_status)
-        self._server.send(message)
+
+    def send_heartbeat(self) -> None:
+        """Send one HEARTBEAT on every link now."""
+        telemetry = self._telemetry.get()
+        self._last_state = (telemetry.armed, telemetry.custom_mode)
+        self._outbox.send(self.heartbeat(telemetry))
         self.sent += 1
 
     def _observe(self, telemetry: Telemetry) -> None:
@@ -102,15 +124,15 @@ class HeartbeatService:
 
     def autopilot_version(self) -> MAVLinkMessage:
         """AUTOPILOT_VERSION of this vehicle."""
-        return self._server.mav.autopilot_version_encode(
+        return self._outbox.mav.autopilot_version_encode(
             CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
-            UID_BASE | self._server.sysid)
+            UID_BASE | self._sysid)
 
     def _on_heartbeat(self, message: MAVLinkMessage, source: Source) -> None:
-        if source.sysid == self._server.sysid:
-            self._server.stats["own_sysid_heartbeat"] += 1
+        if source.sysid == self._sysid:
+            self._stats["own_sysid_heartbeat"] += 1
             return
         if message.type == MAV_TYPE_GCS or message.autopilot == MAV_AUTOPILOT_INVALID:
-            self._server.vehicle.gcs_heartbeat(source.sysid, self._server.now_us)
+            self._gcs_heartbeat(source.sysid, self._clock.now_us)
         else:
-            self._server.stats["other_vehicle_heartbeat"] += 1
+            self._stats["other_vehicle_heartbeat"] += 1

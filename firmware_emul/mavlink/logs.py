@@ -19,15 +19,12 @@ reads slowly is never overrun).
 
 from __future__ import annotations
 
-from collections import deque
-from typing import TYPE_CHECKING
+from collections import Counter, deque
 
 from firmware_emul.logger.onboard import OnboardLogger
 from firmware_emul.logger.storage import LogEntry
+from firmware_emul.mavlink.context import Handler, Outbox, Source, TelemetryCache
 from firmware_emul.mavlink.dialect import MAVLinkMessage
-
-if TYPE_CHECKING:
-    from firmware_emul.mavlink.server import Handler, MavlinkServer, Source
 
 LOG_DATA_LEN = 90
 DATA_PER_UPDATE = 40
@@ -49,11 +46,21 @@ class _Download:
 
 
 class LogTransferService:
-    """The LOG_* messages over the firmware's onboard logger (None: the vehicle has no
-    onboard log; every request is then answered as for an empty log directory)."""
+    """The LOG_* messages over the firmware's onboard logger.
 
-    def __init__(self, server: MavlinkServer, logger: OnboardLogger | None) -> None:
-        self._server = server
+    Args:
+        outbox: where LOG_ENTRY and LOG_DATA go (and how much a peer's link still queues)
+        telemetry: whether the vehicle is armed (no download then)
+        logger: the onboard logger (None: the vehicle has no onboard log; every request is
+            then answered as for an empty log directory)
+        stats: the server's counters
+    """
+
+    def __init__(self, outbox: Outbox, telemetry: TelemetryCache,
+                 logger: OnboardLogger | None, stats: Counter[str]) -> None:
+        self._outbox = outbox
+        self._telemetry = telemetry
+        self._stats = stats
         self._logger = logger
         # (entry, num_logs, last_log_num, to whom); entry None: the "no logs" answer
         self._listing: deque[tuple[LogEntry | None, int, int, Source]] = deque()
@@ -72,10 +79,10 @@ class LogTransferService:
 
     def _allowed(self, source: Source) -> bool:
         """Log requests are served only while disarmed (as ArduPilot)."""
-        if self._server.telemetry().armed:
-            self._server.stats["log_request_armed"] += 1
+        if self._telemetry.get().armed:
+            self._stats["log_request_armed"] += 1
             if not self._warned_armed:
-                self._server.statustext(MAV_SEVERITY_ERROR, "Disarm for log download", source)
+                self._outbox.statustext(MAV_SEVERITY_ERROR, "Disarm for log download", source)
                 self._warned_armed = True
             return False
         self._warned_armed = False
@@ -101,7 +108,7 @@ class LogTransferService:
             return
         entries = self._entries()
         if not 1 <= message.id <= len(entries):
-            self._server.stats["log_unknown_id"] += 1
+            self._stats["log_unknown_id"] += 1
             self._end_download()
             return
         entry = entries[message.id - 1]
@@ -118,14 +125,14 @@ class LogTransferService:
             return
         self._end_download()
         self._listing.clear()
-        self._server.stats["log_erased"] += self._logger.erase_all()
+        self._stats["log_erased"] += self._logger.erase_all()
 
     # -- sending ---------------------------------------------------------------------------
 
     def tick(self, now_us: int) -> None:
         """Send what the pending list and download allow this update (an arming ends a
         download: the vehicle logs its flight)."""
-        if self._download is not None and self._server.telemetry().armed:
+        if self._download is not None and self._telemetry.get().armed:
             self._end_download()
         for _ in range(ENTRIES_PER_UPDATE):
             if not self._listing:
@@ -135,11 +142,11 @@ class LogTransferService:
                 break
             self._listing.popleft()
             if entry is None:
-                msg = self._server.mav.log_entry_encode(0, 0, 0, 0, 0)
+                msg = self._outbox.mav.log_entry_encode(0, 0, 0, 0, 0)
             else:
-                msg = self._server.mav.log_entry_encode(entry.id, num_logs, last, entry.time_utc,
+                msg = self._outbox.mav.log_entry_encode(entry.id, num_logs, last, entry.time_utc,
                                                         entry.size)
-            self._server.send(msg, source)
+            self._outbox.send(msg, source)
         download = self._download
         if download is None or self._logger is None:
             return
@@ -149,7 +156,7 @@ class LogTransferService:
             length = min(LOG_DATA_LEN, download.remaining)
             data = self._logger.read(download.entry, download.offset, length) if length else b""
             padded = list(data) + [0] * (LOG_DATA_LEN - len(data))
-            self._server.send(self._server.mav.log_data_encode(
+            self._outbox.send(self._outbox.mav.log_data_encode(
                 download.entry.id, download.offset, len(data), padded), download.source)
             download.offset += len(data)
             download.remaining -= len(data)
@@ -158,7 +165,7 @@ class LogTransferService:
                 return
 
     def _backlog(self, source: Source) -> int:
-        return self._server.links[source.link].queued_bytes(source.peer)
+        return self._outbox.queued_bytes(source)
 
     def _end_download(self) -> None:
         self._download = None

@@ -27,15 +27,13 @@ RTL item, ArduPilot issue 31650); z is checked only where a command has a locati
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
-from typing import TYPE_CHECKING
 
+from firmware_emul.mavlink.context import Clock, Handler, Outbox, Source, TelemetryCache
 from firmware_emul.mavlink.dialect import MAVLinkMessage, mavlink2
-from firmware_emul.vehicle_api import MissionItem, Result, Telemetry
-
-if TYPE_CHECKING:
-    from firmware_emul.mavlink.server import Handler, MavlinkServer, Source
+from firmware_emul.vehicle_api import MissionItem, Result, Telemetry, VehicleApi
 
 MISSION_TYPES = (0, 1, 2)
 MISSION_TYPE_ALL = 255
@@ -142,14 +140,26 @@ def without_nan(item: MissionItem) -> MissionItem:
 
 
 class MissionService:
-    """Mission upload/download/clear/set-current for the three mission types."""
+    """Mission upload/download/clear/set-current for the three mission types.
 
-    def __init__(self, server: MavlinkServer) -> None:
-        self._server = server
+    Args:
+        outbox: where the protocol's replies and MISSION_CURRENT go
+        telemetry: watched for the current item (MISSION_CURRENT, MISSION_ITEM_REACHED)
+        vehicle: holds the missions (``mission``, ``set_mission``, ``set_mission_current``)
+        clock: the update's simulated time (item re-request times)
+        stats: the server's counters
+    """
+
+    def __init__(self, outbox: Outbox, telemetry: TelemetryCache, vehicle: VehicleApi,
+                 clock: Clock, stats: Counter[str]) -> None:
+        self._outbox = outbox
+        self._vehicle = vehicle
+        self._clock = clock
+        self._stats = stats
         self._uploads: dict[int, _Upload] = {}
         self._finished: dict[int, _Finished] = {}
         self._last_current: int | None = None
-        server.observe_telemetry(self._observe)
+        telemetry.observe(self._observe)
 
     def handlers(self) -> dict[str, Handler]:
         return {
@@ -170,14 +180,14 @@ class MissionService:
 
     # --- upload -------------------------------------------------------------------------
     def _ack(self, source: Source, result: int, mission_type: int) -> None:
-        self._server.send(self._server.mav.mission_ack_encode(
+        self._outbox.send(self._outbox.mav.mission_ack_encode(
             source.sysid, source.compid, result, mission_type), source)
 
     def _request(self, upload: _Upload) -> None:
         seq = len(upload.items)
-        self._server.send(self._server.mav.mission_request_int_encode(
+        self._outbox.send(self._outbox.mav.mission_request_int_encode(
             upload.source.sysid, upload.source.compid, seq, upload.mission_type), upload.source)
-        upload.due_us = self._server.now_us + ITEM_TIMEOUT_US
+        upload.due_us = self._clock.now_us + ITEM_TIMEOUT_US
 
     def _on_count(self, m: MAVLinkMessage, source: Source) -> None:
         mission_type = m.mission_type
@@ -186,12 +196,12 @@ class MissionService:
             return
         active = self._uploads.get(mission_type)
         if active is not None and active.source != source:
-            self._server.stats["mission_upload_busy"] += 1
+            self._stats["mission_upload_busy"] += 1
             self._ack(source, DENIED, mission_type)
             return
         self._finished.pop(mission_type, None)
         if m.count > MAX_ITEMS:
-            self._server.stats["mission_no_space"] += 1
+            self._stats["mission_no_space"] += 1
             self._uploads.pop(mission_type, None)
             self._ack(source, NO_SPACE, mission_type)
             return
@@ -225,21 +235,21 @@ class MissionService:
         if upload is None or upload.source != source:
             finished = self._finished.get(m.mission_type)
             if finished is not None and finished.source == source and finished.seq == m.seq:
-                self._server.stats["mission_final_item_repeated"] += 1
+                self._stats["mission_final_item_repeated"] += 1
                 self._ack(source, finished.result, m.mission_type)
                 return
-            self._server.stats["mission_item_unexpected"] += 1
+            self._stats["mission_item_unexpected"] += 1
             return
         expected = len(upload.items)
         if m.seq != expected:
-            self._server.stats["mission_item_out_of_sequence"] += 1
+            self._stats["mission_item_out_of_sequence"] += 1
             self._request(upload)
             return
         item = MissionItem(m.seq, m.frame, m.command, m.current, m.autocontinue, m.param1,
                            m.param2, m.param3, m.param4, x, y, m.z, m.mission_type)
         result = check_item(item)
         if result != ACCEPTED:
-            self._server.stats["mission_item_refused"] += 1
+            self._stats["mission_item_refused"] += 1
             del self._uploads[m.mission_type]
             self._finished[m.mission_type] = _Finished(source, m.seq, result)
             self._ack(source, result, m.mission_type)
@@ -255,13 +265,13 @@ class MissionService:
 
     def _store(self, source: Source, mission_type: int, items: list[MissionItem]) -> int:
         """Hand the items to the vehicle and send the final MISSION_ACK; its result."""
-        outcome = self._server.vehicle.set_mission(mission_type, items)
+        outcome = self._vehicle.set_mission(mission_type, items)
         if outcome.ok:
             result = ACCEPTED
         else:
             result = DENIED if outcome.result == Result.DENIED else ERROR
             if outcome.reason:
-                self._server.statustext(4, outcome.reason, source)
+                self._outbox.statustext(4, outcome.reason, source)
         self._ack(source, result, mission_type)
         return result
 
@@ -271,12 +281,12 @@ class MissionService:
             if now_us < upload.due_us:
                 continue
             if upload.retries >= ITEM_RETRIES:
-                self._server.stats["mission_upload_timeout"] += 1
+                self._stats["mission_upload_timeout"] += 1
                 del self._uploads[mission_type]
                 self._ack(upload.source, CANCELLED, mission_type)
                 continue
             upload.retries += 1
-            self._server.stats["mission_item_retry"] += 1
+            self._stats["mission_item_retry"] += 1
             self._request(upload)
 
     # --- download -----------------------------------------------------------------------
@@ -284,17 +294,17 @@ class MissionService:
         if m.mission_type not in MISSION_TYPES:
             self._ack(source, UNSUPPORTED, m.mission_type)
             return
-        count = len(self._server.vehicle.mission(m.mission_type))
-        self._server.send(self._server.mav.mission_count_encode(
+        count = len(self._vehicle.mission(m.mission_type))
+        self._outbox.send(self._outbox.mav.mission_count_encode(
             source.sysid, source.compid, count, m.mission_type), source)
 
     def _item(self, m: MAVLinkMessage, source: Source) -> MissionItem | None:
         if m.mission_type not in MISSION_TYPES:
             self._ack(source, UNSUPPORTED, m.mission_type)
             return None
-        items = self._server.vehicle.mission(m.mission_type)
+        items = self._vehicle.mission(m.mission_type)
         if not 0 <= m.seq < len(items):
-            self._server.stats["mission_request_bad_seq"] += 1
+            self._stats["mission_request_bad_seq"] += 1
             self._ack(source, INVALID_SEQUENCE, m.mission_type)
             return None
         return items[m.seq]
@@ -303,7 +313,7 @@ class MissionService:
         item = self._item(m, source)
         if item is None:
             return
-        self._server.send(self._server.mav.mission_item_int_encode(
+        self._outbox.send(self._outbox.mav.mission_item_int_encode(
             source.sysid, source.compid, item.seq, item.frame, item.command, item.current,
             item.autocontinue, item.param1, item.param2, item.param3, item.param4, item.x,
             item.y, item.z, m.mission_type), source)
@@ -313,7 +323,7 @@ class MissionService:
         if item is None:
             return
         scale = 1e7 if item.frame in GLOBAL_FRAMES else LOCAL_SCALE
-        self._server.send(self._server.mav.mission_item_encode(
+        self._outbox.send(self._outbox.mav.mission_item_encode(
             source.sysid, source.compid, item.seq, item.frame, item.command, item.current,
             item.autocontinue, item.param1, item.param2, item.param3, item.param4,
             item.x / scale, item.y / scale, item.z, m.mission_type), source)
@@ -321,7 +331,7 @@ class MissionService:
     def _on_ack(self, m: MAVLinkMessage, source: Source) -> None:
         upload = self._uploads.get(m.mission_type)
         if upload is not None and upload.source == source:
-            self._server.stats["mission_upload_cancelled_by_gcs"] += 1
+            self._stats["mission_upload_cancelled_by_gcs"] += 1
             del self._uploads[m.mission_type]
 
     # --- clear / current ----------------------------------------------------------------
@@ -337,23 +347,23 @@ class MissionService:
         for mission_type in types:
             self._uploads.pop(mission_type, None)
             self._finished.pop(mission_type, None)
-            if not self._server.vehicle.set_mission(mission_type, []).ok:
+            if not self._vehicle.set_mission(mission_type, []).ok:
                 result = ERROR
         self._ack(source, result, m.mission_type)
 
     def _on_set_current(self, m: MAVLinkMessage, source: Source) -> None:
-        outcome = self._server.vehicle.set_mission_current(m.seq)
+        outcome = self._vehicle.set_mission_current(m.seq)
         if outcome.ok:
             self.announce_current(m.seq)
         else:
-            self._server.stats["mission_set_current_refused"] += 1
+            self._stats["mission_set_current_refused"] += 1
             if outcome.reason:
-                self._server.statustext(4, outcome.reason, source)
+                self._outbox.statustext(4, outcome.reason, source)
 
     def announce_current(self, seq: int) -> None:
         """Send MISSION_CURRENT ``seq`` to every link now."""
-        total = len(self._server.vehicle.mission(0))
-        self._server.send(self._server.mav.mission_current_encode(
+        total = len(self._vehicle.mission(0))
+        self._outbox.send(self._outbox.mav.mission_current_encode(
             max(0, min(65535, seq)), max(0, min(65535, total))))
 
     def _observe(self, telemetry: Telemetry) -> None:
@@ -363,6 +373,6 @@ class MissionService:
         if previous is None or current == previous:
             return
         if current > previous >= 0:
-            self._server.send(self._server.mav.mission_item_reached_encode(
+            self._outbox.send(self._outbox.mav.mission_item_reached_encode(
                 min(65535, previous)))
         self.announce_current(current)

@@ -14,14 +14,12 @@ C-cast to float with param_type MAV_PARAM_TYPE_INT32, floats as MAV_PARAM_TYPE_R
 
 from __future__ import annotations
 
-from collections import deque
-from typing import TYPE_CHECKING
+from collections import Counter, deque
 
+from firmware_emul.mavlink.context import Handler, Outbox, Source
 from firmware_emul.mavlink.dialect import MAVLinkMessage
-from firmware_emul.vehicle.params import ParamError, ParamValue
-
-if TYPE_CHECKING:
-    from firmware_emul.mavlink.server import Handler, MavlinkServer, Source
+from firmware_emul.vehicle.param_storage import ParamStorage
+from firmware_emul.vehicle.params import ParamError, ParamStore, ParamValue
 
 MAV_PARAM_TYPE_INT32 = 6
 MAV_PARAM_TYPE_REAL32 = 9
@@ -31,10 +29,21 @@ MAV_SEVERITY_WARNING = 4
 
 
 class ParamService:
-    """PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET."""
+    """PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET.
 
-    def __init__(self, server: MavlinkServer) -> None:
-        self._server = server
+    Args:
+        outbox: where PARAM_VALUE and the refusals' STATUSTEXT go
+        params: the vehicle's parameters
+        storage: where a PARAM_SET is kept for the next boot (None: nothing is kept)
+        stats: the server's counters
+    """
+
+    def __init__(self, outbox: Outbox, params: ParamStore, storage: ParamStorage | None,
+                 stats: Counter[str]) -> None:
+        self._outbox = outbox
+        self._params = params
+        self._storage = storage
+        self._stats = stats
         self._pending: dict[Source, deque[int]] = {}
 
     def handlers(self) -> dict[str, Handler]:
@@ -54,7 +63,7 @@ class ParamService:
         for source in list(self._pending):
             queue = self._pending[source]
             while queue and budget > 0:
-                self._server.send(self.param_value(queue.popleft()), source)
+                self._outbox.send(self.param_value(queue.popleft()), source)
                 budget -= 1
             if not queue:
                 del self._pending[source]
@@ -63,18 +72,18 @@ class ParamService:
 
     def param_value(self, index: int) -> MAVLinkMessage:
         """PARAM_VALUE of the parameter at ``index``."""
-        store = self._server.params
+        store = self._params
         name = store.name_at(index)
         kind = store.definition(name).kind
         param_type = MAV_PARAM_TYPE_INT32 if kind == "int" else MAV_PARAM_TYPE_REAL32
-        return self._server.mav.param_value_encode(
+        return self._outbox.mav.param_value_encode(
             name.encode("ascii"), store.as_float(name), param_type, store.count, index)
 
     def _on_request_list(self, message: MAVLinkMessage, source: Source) -> None:
-        self._pending[source] = deque(range(self._server.params.count))
+        self._pending[source] = deque(range(self._params.count))
 
     def _on_request_read(self, message: MAVLinkMessage, source: Source) -> None:
-        store = self._server.params
+        store = self._params
         try:
             if message.param_index >= 0:
                 index = message.param_index
@@ -82,35 +91,35 @@ class ParamService:
             else:
                 index = store.index_of(_name(message.param_id))
         except ParamError:
-            self._server.stats["param_unknown"] += 1
+            self._stats["param_unknown"] += 1
             return
-        self._server.send(self.param_value(index), source)
+        self._outbox.send(self.param_value(index), source)
 
     def _on_set(self, message: MAVLinkMessage, source: Source) -> None:
-        store = self._server.params
+        store = self._params
         name = _name(message.param_id)
         if name not in store:
-            self._server.stats["param_unknown"] += 1
-            self._server.statustext(MAV_SEVERITY_WARNING, f"Param {name!r} not found", source)
+            self._stats["param_unknown"] += 1
+            self._outbox.statustext(MAV_SEVERITY_WARNING, f"Param {name!r} not found", source)
             return
         try:
             value = store.set(name, float(message.param_value))
         except ParamError as exc:
-            self._server.stats["param_set_refused"] += 1
-            self._server.statustext(MAV_SEVERITY_WARNING, str(exc), source)
+            self._stats["param_set_refused"] += 1
+            self._outbox.statustext(MAV_SEVERITY_WARNING, str(exc), source)
         else:
             self._save(name, value, source)
-        self._server.send(self.param_value(store.index_of(name)))
+        self._outbox.send(self.param_value(store.index_of(name)))
 
     def _save(self, name: str, value: ParamValue, source: Source) -> None:
-        storage = self._server.param_storage
+        storage = self._storage
         if storage is None:
             return
         try:
             storage.record(name, value)
         except OSError as exc:
-            self._server.stats["param_store_failed"] += 1
-            self._server.statustext(MAV_SEVERITY_WARNING,
+            self._stats["param_store_failed"] += 1
+            self._outbox.statustext(MAV_SEVERITY_WARNING,
                                     f"Param {name} not stored: {exc.strerror}", source)
 
 

@@ -46,15 +46,13 @@ import os
 import string
 import struct
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
+from firmware_emul.mavlink.context import Clock, Handler, Source
 from firmware_emul.mavlink.dialect import OUR_COMPONENT, MAVLink, MAVLinkMessage, mavlink2
 from firmware_emul.mavlink.tlog import TLOG_EPOCH_US
-
-if TYPE_CHECKING:
-    from firmware_emul.mavlink.server import Handler, MavlinkServer, Source
 
 KEY_LEN = 32
 SIGNING_EPOCH_UNIX_S = 1_420_070_400
@@ -229,15 +227,25 @@ class SigningService:
     the outgoing timestamps and stores the clock with the key.
 
     Args:
-        server: the MAVLink server (its packers and parsers)
+        sysid: our system id (the parsers' own id)
+        packers: the packer of every link, in link order (the outbox's)
+        parsers: the parser of every peer now (the server's)
+        clock: the update's simulated time (the vehicle's UTC)
+        stats: the server's counters (the refusals, ``signing_save_error``)
         key_file: where the key and the timestamp are kept (optional)
     """
 
-    def __init__(self, server: MavlinkServer, key_file: str | os.PathLike[str] | None) -> None:
-        self._server = server
+    def __init__(self, sysid: int, packers: list[MAVLink], parsers: Callable[[], list[MAVLink]],
+                 clock: Clock, stats: Counter[str],
+                 key_file: str | os.PathLike[str] | None) -> None:
+        self._sysid = sysid
+        self._packers = packers
+        self._parsers = parsers
+        self._clock = clock
+        self._stats = stats
         self._key_file = Path(key_file) if key_file is not None else None
         self._text_file = False
-        self.streams = SigningStreams(server.stats)
+        self.streams = SigningStreams(stats)
         self._saved = 0
         self._next_save_us = SAVE_INTERVAL_US
 
@@ -254,7 +262,7 @@ class SigningService:
 
     def new_parser(self) -> SigningParser:
         """A parser for one peer, configured for the current key."""
-        parser = SigningParser(self._server.sysid, self.streams)
+        parser = SigningParser(self._sysid, self.streams)
         self._configure(parser, 0)
         return parser
 
@@ -276,12 +284,12 @@ class SigningService:
         if new_key != self.streams.key:
             self.streams.timestamps.clear()
         self.streams.key = new_key
-        for index, packer in enumerate(self._server.packers()):
+        for index, packer in enumerate(self._packers):
             self._configure(packer, index)
-        for parser in self._server.parsers():
+        for parser in self._parsers():
             self._configure(parser, 0)
         if new_key is not None:
-            self._raise_clock(max(int(initial_timestamp), signing_timestamp(self._server.now_us)))
+            self._raise_clock(max(int(initial_timestamp), signing_timestamp(self._clock.now_us)))
 
     def _configure(self, mav: MAVLink, link_id: int) -> None:
         signing = mav.signing
@@ -296,7 +304,7 @@ class SigningService:
     def clock(self) -> int:
         """The signing clock now: the shared clock and every packer's next timestamp."""
         stamp = self.streams.clock
-        for packer in self._server.packers():
+        for packer in self._packers:
             if packer.signing.timestamp > stamp:
                 stamp = packer.signing.timestamp
         return stamp
@@ -304,7 +312,7 @@ class SigningService:
     def _raise_clock(self, stamp: int) -> None:
         if stamp > self.streams.clock:
             self.streams.clock = stamp
-        for packer in self._server.packers():
+        for packer in self._packers:
             if packer.signing.timestamp < self.streams.clock:
                 packer.signing.timestamp = self.streams.clock
 
@@ -339,7 +347,7 @@ class SigningService:
         try:
             save_signing_file(self._key_file, SigningFile(key, stamp, self._text_file))
         except OSError:
-            self._server.stats["signing_save_error"] += 1
+            self._stats["signing_save_error"] += 1
             return
         self._saved = stamp
 
@@ -351,7 +359,7 @@ class SigningService:
     def _on_setup_signing(self, message: MAVLinkMessage, source: Source) -> None:
         key = bytes(message.secret_key)
         if len(key) != KEY_LEN:
-            self._server.stats["signing_bad_key"] += 1
+            self._stats["signing_bad_key"] += 1
             return
         self.set_key(key, message.initial_timestamp)
         if self._key_file is not None:
@@ -359,4 +367,4 @@ class SigningService:
                 self._key_file.unlink(missing_ok=True)
             else:
                 self.save()
-        self._server.stats["signing_key_set" if self.streams.key else "signing_disabled"] += 1
+        self._stats["signing_key_set" if self.streams.key else "signing_disabled"] += 1

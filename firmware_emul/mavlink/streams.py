@@ -14,17 +14,15 @@ at t + interval (no drift), at most one copy per update (the update rate caps a 
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Callable
 from types import MappingProxyType
-from typing import TYPE_CHECKING
 
+from firmware_emul.mavlink.context import Clock, Handler, Outbox, Source, TelemetryCache
 from firmware_emul.mavlink.dialect import MAVLink, MAVLinkMessage, mavlink2
 from firmware_emul.mavlink.tlog import TLOG_EPOCH_US
-from firmware_emul.vehicle.params import ParamError
+from firmware_emul.vehicle.params import ParamError, ParamStore
 from firmware_emul.vehicle_api import Result, Telemetry
-
-if TYPE_CHECKING:
-    from firmware_emul.mavlink.server import Handler, MavlinkServer, Source
 
 GRAVITY = 9.80665
 """Standard gravity [m/s^2] (RAW_IMU / SCALED_IMU accelerations are in milli-g)."""
@@ -402,23 +400,38 @@ class _LinkStreams:
 
 class StreamService:
     """Stream rates per link, REQUEST_DATA_STREAM, and the message builders for the command
-    module (SET/GET_MESSAGE_INTERVAL, REQUEST_MESSAGE)."""
+    module (SET/GET_MESSAGE_INTERVAL, REQUEST_MESSAGE).
 
-    def __init__(self, server: MavlinkServer) -> None:
-        self._server = server
-        self._links = [_LinkStreams() for _ in server.links]
+    Args:
+        outbox: where the stream messages go (each on its own link)
+        telemetry: the snapshot every message is built from
+        params: the SRn_* stream-rate parameters (read at start, written by
+            REQUEST_DATA_STREAM, watched for changes)
+        link_count: how many links the server has
+        clock: the update's simulated time
+        stats: the server's counters
+    """
+
+    def __init__(self, outbox: Outbox, telemetry: TelemetryCache, params: ParamStore,
+                 link_count: int, clock: Clock, stats: Counter[str]) -> None:
+        self._outbox = outbox
+        self._telemetry = telemetry
+        self._params = params
+        self._clock = clock
+        self._stats = stats
+        self._links = [_LinkStreams() for _ in range(link_count)]
         self._next_due_us = 0
         self._applying_param = False
         self.sent: dict[str, int] = {}
         try:
-            server.params.on_change("SR", self._on_param)
+            params.on_change("SR", self._on_param)
         except ParamError:
             pass  # a parameter table without SRn_* rates: groups are set by messages only
         for link in range(min(3, len(self._links))):
             for group in GROUPS:
                 name = f"SR{link}_{group}"
-                if name in server.params and server.params.get(name) != 0:
-                    self._links[link].group_rate[group] = int(server.params.get(name))
+                if name in params and params.get(name) != 0:
+                    self._links[link].group_rate[group] = int(params.get(name))
         for link in range(len(self._links)):
             self._reschedule(link)
 
@@ -441,7 +454,7 @@ class StreamService:
                         built[name] = self.build(name)
                     message = built[name]
                     if message is not None:
-                        self._server.send_on_link(index, message)
+                        self._outbox.send_on_link(index, message)
                         self.sent[name] = self.sent.get(name, 0) + 1
                 if entry[0] < next_due:
                     next_due = entry[0]
@@ -450,14 +463,14 @@ class StreamService:
     def build(self, name: str) -> MAVLinkMessage | None:
         """Build the message ``name`` from this update's telemetry (None if unavailable)."""
         try:
-            return BUILDERS[name](self._server.mav, self._server.telemetry(), self._server.now_us)
+            return BUILDERS[name](self._outbox.mav, self._telemetry.get(), self._clock.now_us)
         except Exception:  # noqa: BLE001 - bad vehicle data must not stop the loop
-            self._server.stats["build_error_" + name] += 1
+            self._stats["build_error_" + name] += 1
             return None
 
     def _reschedule(self, link_index: int) -> None:
         link = self._links[link_index]
-        now = self._server.now_us
+        now = self._clock.now_us
         schedule: dict[str, list[int]] = {}
         for name in BUILDERS:
             interval = link.interval_us(name)
@@ -478,10 +491,10 @@ class StreamService:
         rate = max(0, min(MAX_GROUP_RATE_HZ, int(rate_hz)))
         self._links[link_index].group_rate[group] = rate
         name = f"SR{link_index}_{group}"
-        if link_index < 3 and name in self._server.params:
+        if link_index < 3 and name in self._params:
             self._applying_param = True
             try:
-                self._server.params.set(name, rate)
+                self._params.set(name, rate)
             finally:
                 self._applying_param = False
         self._reschedule(link_index)
@@ -523,4 +536,4 @@ class StreamService:
         elif message.req_stream_id in STREAM_IDS:
             self.set_group_rate(source.link, STREAM_IDS[message.req_stream_id], rate)
         else:
-            self._server.stats["unknown_stream_id"] += 1
+            self._stats["unknown_stream_id"] += 1
