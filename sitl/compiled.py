@@ -120,6 +120,7 @@ HOT_MODULES: tuple[str, ...] = (
     "firmware_emul.commands",
     "firmware_emul.firmware",
     "firmware_emul.mavlink.context",
+    "firmware_emul.mavlink.links",
     "firmware_emul.mavlink.heartbeat",
     "firmware_emul.mavlink.streams",
     "firmware_emul.mavlink.server",

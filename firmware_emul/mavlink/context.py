@@ -6,6 +6,8 @@ into a sibling through the server.
 - ``Source`` and ``Handler``: where a message came from, and what handles one.
 - ``Outbox``: builds and sends messages (one packer per link, the telemetry log, STATUSTEXT).
 - ``TelemetryCache``: the vehicle's telemetry snapshot of this update, and who watches it.
+- ``Alarm``: the earliest simulated time at which some service has work; until then the
+  server's update returns at once (unless a peer sent something).
 """
 
 from __future__ import annotations
@@ -21,6 +23,10 @@ from firmware_emul.vehicle_api import Telemetry, VehicleApi
 
 STATUSTEXT_CHUNK = 50
 """Characters per STATUSTEXT; longer texts are sent in chunks (MAVLink 2 id / chunk_seq)."""
+
+NEVER_US = 2**62
+"""A due time that never comes [us] (a service with nothing scheduled)."""
+
 
 class Clock:
     """The simulated time of the server's current update.
@@ -46,6 +52,22 @@ class Source:
 
 Handler = Callable[[MAVLinkMessage, Source], None]
 TelemetryObserver = Callable[[Telemetry], None]
+
+
+class Alarm:
+    """The earliest simulated time [us] at which a service has periodic work (a stream or
+    HEARTBEAT due, a parameter list or log download being sent, a mission item to re-request,
+    the signing clock to store). The server sets it after every update it served from the
+    services' own due times; a service that schedules work between updates moves it earlier
+    with ``wake_at``."""
+
+    def __init__(self) -> None:
+        self.due_us = 0
+
+    def wake_at(self, t_us: int) -> None:
+        """Make sure the server serves the update at simulated time ``t_us`` [us]."""
+        if t_us < self.due_us:
+            self.due_us = t_us
 
 
 class Outbox:

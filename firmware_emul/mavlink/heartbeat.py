@@ -102,6 +102,10 @@ class HeartbeatService:
             if self._due_us <= now_us:
                 self._due_us = now_us + HEARTBEAT_PERIOD_US
 
+    def next_due_us(self) -> int:
+        """When the next HEARTBEAT is due [us of simulated time]."""
+        return self._due_us
+
     def heartbeat(self, telemetry: Telemetry) -> MAVLinkMessage:
         """HEARTBEAT of a telemetry snapshot (a mode or status out of range reads 0)."""
         custom_mode = telemetry.custom_mode if 0 <= telemetry.custom_mode <= 0xFFFFFFFF else 0

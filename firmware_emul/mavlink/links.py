@@ -2,14 +2,17 @@
 that accepts several clients, and the parser of ``--out udp:HOST:PORT`` options.
 
 Every link is non-blocking: ``receive(now_us)`` asks the kernel once which of its sockets
-have something to read (one ``epoll``/``kqueue`` call through ``selectors``, about 0.3 us,
-where a failing non-blocking read of each socket costs about 1.3 us, and the firmware polls
-500 times per simulated second), reads only those, and returns the datagrams or byte chunks
-that arrived, each tagged with the peer it came from; ``send_to`` answers one peer;
-``broadcast`` sends telemetry to every peer. A peer is a hashable key: the (host, port)
-address for UDP, ("tcp", n) for the n-th accepted TCP client. Socket errors of a peer (a
-refused datagram, a reset connection) are counted in ``errors`` and never raised; a TCP
-client that disconnects is dropped and reported once by ``closed_peers()``.
+have something to read (one ``epoll``/``kqueue`` call through ``selectors``), reads only
+those, and returns the datagrams or byte chunks that arrived, each tagged with the peer it
+came from; ``send_to`` answers one peer; ``broadcast`` sends telemetry to every peer.
+``LinkPoller`` asks every socket link of a server at once: each link's selector is itself a
+descriptor, readable when one of the link's sockets is, so one system call per update (about
+1 us, where a selector call per link costs about 1 us each) says which links to read.
+
+A peer is a hashable key: the (host, port) address for UDP, ("tcp", n) for the n-th accepted
+TCP client. Socket errors of a peer (a refused datagram, a reset connection) are counted in
+``errors`` and never raised; a TCP client that disconnects is dropped and reported once by
+``closed_peers()``.
 
 Times are integer microseconds of the firmware's simulated clock.
 """
@@ -18,8 +21,9 @@ from __future__ import annotations
 
 import selectors
 import socket
-from collections.abc import Hashable
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 Peer = Hashable
 Address = tuple[str, int]
@@ -118,6 +122,10 @@ class UdpOutLink:
         host, port = self._sock.getsockname()[:2]
         return str(host), int(port)
 
+    def fileno(self) -> int:
+        """A descriptor that is readable when a datagram waits (the link's selector)."""
+        return self._readable.fileno()
+
     def receive(self, now_us: int) -> list[tuple[Peer, bytes]]:
         """The datagrams waiting now (at most MAX_DATAGRAMS_PER_POLL), with their senders."""
         received: list[tuple[Peer, bytes]] = []
@@ -211,6 +219,22 @@ class TcpServerLink:
     def peer_count(self) -> int:
         """Clients connected now."""
         return len(self._clients)
+
+    def fileno(self) -> int:
+        """A descriptor that is readable when a client connects or sends (the selector of the
+        listener and every client)."""
+        return self._readable.fileno()
+
+    def has_pending(self) -> bool:
+        """Work that does not wait for a socket to be readable: bytes a client's socket did
+        not take yet (``receive`` goes on sending them), or a disconnect not yet reported by
+        ``closed_peers``."""
+        if self._closed:
+            return True
+        for client in self._clients.values():
+            if client.outbox:
+                return True
+        return False
 
     def receive(self, now_us: int) -> list[tuple[Peer, bytes]]:
         """Accept waiting clients, read what each client sent, and go on sending what a
@@ -310,9 +334,82 @@ class TcpServerLink:
         self._listener.close()
 
 
-Link = UdpOutLink | TcpServerLink
+class Link(Protocol):
+    """What the server needs of a transport (UdpOutLink, TcpServerLink, or an in-process one
+    such as the ``gcs fly`` runner's)."""
+
+    name: str
+
+    def receive(self, now_us: int) -> list[tuple[Peer, bytes]]: ...
+
+    def send_to(self, peer: Peer, data: bytes) -> None: ...
+
+    def broadcast(self, data: bytes, now_us: int) -> None: ...
+
+    def queued_bytes(self, peer: Peer) -> int: ...
+
+    def closed_peers(self) -> list[Peer]: ...
+
+    def close(self) -> None: ...
+
+
+@dataclass(frozen=True, slots=True)
+class LinkInput:
+    """What one link had for the server in one poll: the peers that disconnected since the
+    last poll, then the bytes that arrived, each with its peer."""
+
+    link: int
+    closed: list[Peer]
+    received: list[tuple[Peer, bytes]]
+
+
+class LinkPoller:
+    """Reads every link that has something, asking the socket links together.
+
+    The selectors of the socket links are registered in one outer selector (an epoll or
+    kqueue descriptor is readable when one of its sockets is), so ``poll`` makes one system
+    call for all of them and reads only the links it names, and the TCP links that still have
+    bytes to send or a disconnect to report. A link that is not a socket link (an in-process
+    transport) is read at every poll.
+
+    Args:
+        links: the server's links, in its order (LinkInput.link indexes them)
+    """
+
+    def __init__(self, links: Sequence[Link]) -> None:
+        self._links: tuple[Link, ...] = tuple(links)
+        self._ready = selectors.DefaultSelector()
+        self._tcp: list[tuple[int, TcpServerLink]] = []
+        self._in_process: list[int] = []
+        for index, link in enumerate(self._links):
+            if isinstance(link, UdpOutLink | TcpServerLink):
+                self._ready.register(link.fileno(), selectors.EVENT_READ, index)
+                if isinstance(link, TcpServerLink):
+                    self._tcp.append((index, link))
+            else:
+                self._in_process.append(index)
+
+    def poll(self, now_us: int) -> list[LinkInput]:
+        """What every link with something has now, in link order (empty: nothing at all)."""
+        indexes = [key.data for key, _ in self._ready.select(0)]
+        for index, tcp in self._tcp:
+            if tcp.has_pending():
+                indexes.append(index)
+        indexes += self._in_process
+        inputs: list[LinkInput] = []
+        for index in sorted(set(indexes)):
+            link = self._links[index]
+            closed = link.closed_peers()
+            received = link.receive(now_us)
+            if closed or received:
+                inputs.append(LinkInput(index, closed, received))
+        return inputs
+
+    def close(self) -> None:
+        self._ready.close()
+
 
 __all__ = [
-    "Address", "InstanceEndpoints", "Link", "MAX_DATAGRAMS_PER_POLL", "PEER_TIMEOUT_US", "Peer",
-    "TcpServerLink", "UdpOutLink", "parse_out",
+    "Address", "InstanceEndpoints", "Link", "LinkInput", "LinkPoller", "MAX_DATAGRAMS_PER_POLL",
+    "PEER_TIMEOUT_US", "Peer", "TcpServerLink", "UdpOutLink", "parse_out",
 ]

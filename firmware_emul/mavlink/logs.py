@@ -23,7 +23,7 @@ from collections import Counter, deque
 
 from firmware_emul.logger.onboard import OnboardLogger
 from firmware_emul.logger.storage import LogEntry
-from firmware_emul.mavlink.context import Handler, Outbox, Source, TelemetryCache
+from firmware_emul.mavlink.context import NEVER_US, Handler, Outbox, Source, TelemetryCache
 from firmware_emul.mavlink.dialect import MAVLinkMessage
 
 LOG_DATA_LEN = 90
@@ -128,6 +128,10 @@ class LogTransferService:
         self._stats["log_erased"] += self._logger.erase_all()
 
     # -- sending ---------------------------------------------------------------------------
+
+    def next_due_us(self) -> int:
+        """0 (due at once) while a listing or a download is being sent, else never [us]."""
+        return 0 if self._listing or self._download is not None else NEVER_US
 
     def tick(self, now_us: int) -> None:
         """Send what the pending list and download allow this update (an arming ends a

@@ -31,7 +31,7 @@ from collections import Counter
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
-from firmware_emul.mavlink.context import Clock, Handler, Outbox, Source, TelemetryCache
+from firmware_emul.mavlink.context import NEVER_US, Clock, Handler, Outbox, Source, TelemetryCache
 from firmware_emul.mavlink.dialect import MAVLinkMessage, mavlink2
 from firmware_emul.vehicle_api import MissionItem, Result, Telemetry, VehicleApi
 
@@ -274,6 +274,14 @@ class MissionService:
                 self._outbox.statustext(4, outcome.reason, source)
         self._ack(source, result, mission_type)
         return result
+
+    def next_due_us(self) -> int:
+        """When a missing upload item is next re-requested [us of simulated time]."""
+        due = NEVER_US
+        for upload in self._uploads.values():
+            if upload.due_us < due:
+                due = upload.due_us
+        return due
 
     def tick(self, now_us: int) -> None:
         for mission_type in list(self._uploads):

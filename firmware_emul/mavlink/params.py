@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections import Counter, deque
 
-from firmware_emul.mavlink.context import Handler, Outbox, Source
+from firmware_emul.mavlink.context import NEVER_US, Handler, Outbox, Source
 from firmware_emul.mavlink.dialect import MAVLinkMessage
 from firmware_emul.vehicle.param_storage import ParamStorage
 from firmware_emul.vehicle.params import ParamError, ParamStore, ParamValue
@@ -57,6 +57,10 @@ class ParamService:
     def sending(self) -> bool:
         """A PARAM_REQUEST_LIST is still being answered."""
         return bool(self._pending)
+
+    def next_due_us(self) -> int:
+        """0 (due at once) while a list is being sent, else never [us]."""
+        return 0 if self._pending else NEVER_US
 
     def tick(self, now_us: int) -> None:
         budget = PARAMS_PER_UPDATE

@@ -10,6 +10,13 @@ parameter store; the one or two siblings a command needs), and exposes ``handler
 (message type -> handler), merged here into the one dispatch table. The server owns the links
 and one parser per peer; the outbox owns one packer per link (its own sequence numbers).
 
+An update with nothing to do returns at once: no peer sent anything (one poll of every socket
+link together, links.LinkPoller), the vehicle has no STATUSTEXT, and the simulated time is
+before the earliest due time of every service's periodic work (context.Alarm; only the
+signing clock follows every tick). Each update that does something is exactly the update of a
+server without this shortcut, so the bytes sent, their order and their time stamps do not
+depend on it.
+
 Robustness: bad bytes (garbage, bad CRC, bad signature) are dropped and counted; a message for
 another system or component is dropped and counted; a handler that still raises is counted
 under ``handler_error`` (the tests assert that it never happens) and never escapes update().
@@ -24,11 +31,11 @@ from collections.abc import Callable, Sequence
 
 from firmware_emul.logger.onboard import OnboardLogger
 from firmware_emul.mavlink.commands import CommandService
-from firmware_emul.mavlink.context import Clock, Handler, Outbox, Source, TelemetryCache
+from firmware_emul.mavlink.context import Alarm, Clock, Handler, Outbox, Source, TelemetryCache
 from firmware_emul.mavlink.dialect import OUR_COMPONENT, MAVLink, MAVLinkMessage
 from firmware_emul.mavlink.ftp import FtpService
 from firmware_emul.mavlink.heartbeat import HeartbeatService
-from firmware_emul.mavlink.links import Link, Peer
+from firmware_emul.mavlink.links import Link, LinkPoller, Peer
 from firmware_emul.mavlink.logs import LogTransferService
 from firmware_emul.mavlink.missions import MissionService
 from firmware_emul.mavlink.params import ParamService
@@ -75,8 +82,10 @@ class MavlinkServer:
         self.received_count = 0
         self.last_handler_error = ""
         self.clock = Clock()
+        self.alarm = Alarm()
         self.outbox = Outbox(self.links, sysid, self.clock, self.stats, tlog)
         self.telemetry = TelemetryCache(vehicle)
+        self._poller = LinkPoller(self.links)
         self._parsers: dict[tuple[int, Peer], MAVLink] = {}
         self._statustext_observers: list[StatustextObserver] = []
 
@@ -85,7 +94,8 @@ class MavlinkServer:
                                       signing_key_file)
         self.heartbeat = HeartbeatService(outbox, telemetry, vehicle.gcs_heartbeat, sysid,
                                           clock, stats)
-        self.streams = StreamService(outbox, telemetry, params, len(self.links), clock, stats)
+        self.streams = StreamService(outbox, telemetry, params, len(self.links), clock,
+                                     self.alarm, stats)
         self.param_protocol = ParamService(outbox, params, param_storage, stats)
         self.missions = MissionService(outbox, telemetry, vehicle, clock, stats)
         self.commands = CommandService(outbox, telemetry, vehicle, params, param_storage,
@@ -119,26 +129,34 @@ class MavlinkServer:
         now = int(now_us)
         self.clock.now_us = now
         self.telemetry.invalidate()
-        self.signing.tick(now)
-        for index, link in enumerate(self.links):
-            for peer in link.closed_peers():
-                self._parsers.pop((index, peer), None)
+        self.signing.tick(now)  # the outgoing signing timestamps follow the clock every tick
+        inputs = self._poller.poll(now)
+        texts = self.vehicle.statustexts()
+        if not inputs and not texts and now < self.alarm.due_us:
+            return
+        for link_input in inputs:
+            for peer in link_input.closed:
+                self._parsers.pop((link_input.link, peer), None)
                 self.stats["peer_closed"] += 1
-            for peer, data in link.receive(now):
-                self.receive_bytes(index, peer, data)
+            for peer, data in link_input.received:
+                self.receive_bytes(link_input.link, peer, data)
         self.heartbeat.tick(now)
         self.streams.tick(now)
         self.param_protocol.tick(now)
         self.missions.tick(now)
         self.logs.tick(now)
-        for severity, text in self.vehicle.statustexts():
+        for severity, text in texts + self.vehicle.statustexts():
             self.outbox.statustext(severity, text)
             for observer in self._statustext_observers:
                 observer(severity, text)
+        self.alarm.due_us = min(self.heartbeat.next_due_us(), self.streams.next_due_us(),
+                                self.param_protocol.next_due_us(), self.missions.next_due_us(),
+                                self.logs.next_due_us())
 
     def close(self) -> None:
         """Store the signing clock; close every link and the log."""
         self.signing.save()
+        self._poller.close()
         for link in self.links:
             link.close()
         if self.tlog is not None:
@@ -177,6 +195,8 @@ class MavlinkServer:
             source = Source(link_index, peer, message.get_srcSystem(),
                             message.get_srcComponent())
             self.dispatch(message, source)
+        # a handler may have scheduled work (a parameter list, a mission item request)
+        self.alarm.wake_at(self.clock.now_us)
 
     def dispatch(self, message: MAVLinkMessage, source: Source) -> None:
         """Hand one parsed message to its handler after the target checks."""

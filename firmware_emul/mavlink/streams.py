@@ -18,7 +18,7 @@ from collections import Counter
 from collections.abc import Callable
 from types import MappingProxyType
 
-from firmware_emul.mavlink.context import Clock, Handler, Outbox, Source, TelemetryCache
+from firmware_emul.mavlink.context import Alarm, Clock, Handler, Outbox, Source, TelemetryCache
 from firmware_emul.mavlink.dialect import MAVLink, MAVLinkMessage, mavlink2
 from firmware_emul.mavlink.tlog import TLOG_EPOCH_US
 from firmware_emul.vehicle.params import ParamError, ParamStore
@@ -409,15 +409,17 @@ class StreamService:
             REQUEST_DATA_STREAM, watched for changes)
         link_count: how many links the server has
         clock: the update's simulated time
+        alarm: told of a schedule that moves the next due message earlier
         stats: the server's counters
     """
 
     def __init__(self, outbox: Outbox, telemetry: TelemetryCache, params: ParamStore,
-                 link_count: int, clock: Clock, stats: Counter[str]) -> None:
+                 link_count: int, clock: Clock, alarm: Alarm, stats: Counter[str]) -> None:
         self._outbox = outbox
         self._telemetry = telemetry
         self._params = params
         self._clock = clock
+        self._alarm = alarm
         self._stats = stats
         self._links = [_LinkStreams() for _ in range(link_count)]
         self._next_due_us = 0
@@ -460,6 +462,10 @@ class StreamService:
                     next_due = entry[0]
         self._next_due_us = next_due
 
+    def next_due_us(self) -> int:
+        """When the next stream message is due on any link [us of simulated time]."""
+        return self._next_due_us
+
     def build(self, name: str) -> MAVLinkMessage | None:
         """Build the message ``name`` from this update's telemetry (None if unavailable)."""
         try:
@@ -479,7 +485,10 @@ class StreamService:
             old = link.schedule.get(name)
             schedule[name] = [old[0], interval] if old and old[1] == interval else [now, interval]
         link.schedule = schedule
-        self._next_due_us = min([self._next_due_us] + [e[0] for e in schedule.values()])
+        for entry in schedule.values():
+            if entry[0] < self._next_due_us:
+                self._next_due_us = entry[0]
+        self._alarm.wake_at(self._next_due_us)
 
     # --- rate changes -------------------------------------------------------------------
     def interval_us(self, link_index: int, name: str) -> int:
