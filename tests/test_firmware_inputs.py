@@ -217,3 +217,12 @@ def test_a_gps_outage_in_guided_lands_and_reports_it():
     assert fw.telemetry().system_status == 5  # CRITICAL
     assert sim.run_until(lambda s: not fw.arming.armed, 40.0)  # landed level, disarmed
     assert lean_deg(sim) < 1.0
+
+
+@pytest.mark.parametrize("call", ["set_position_target_ned", "set_velocity_target_ned"])
+@pytest.mark.parametrize("value", [1.8e308, -2e6, math.nan])
+def test_a_target_beyond_any_place_is_refused_before_it_reaches_the_controllers(call, value):
+    """The fuzz test's 1.8e308 m overflowed the position controller: the VehicleApi refuses
+    what the MAVLink layer already drops (magnitudes over 1e6), whatever the mode."""
+    outcome = getattr(Firmware(), call)(value, 0.0, -5.0)
+    assert outcome.result == Result.DENIED and "out of range" in outcome.reason
