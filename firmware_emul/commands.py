@@ -30,13 +30,17 @@ if TYPE_CHECKING:
     from firmware_emul.firmware import Firmware
 
 #: The largest magnitude of a GUIDED position [m], velocity [m/s] or heading [rad] target: a
-#: float's range is not a place (1.8e308 m would overflow the controllers' arithmetic).
+#: float's range is not a place (1.7e308 m would overflow the controllers' arithmetic).
 TARGET_LIMIT = 1e6
 
 
-def _in_range(values: tuple[float, ...]) -> bool:
-    """Every value finite and within TARGET_LIMIT."""
-    return all(math.isfinite(v) and abs(v) <= TARGET_LIMIT for v in values)
+def _target_problem(values: tuple[float, ...]) -> str:
+    """What is wrong with a target's values ("" when each is finite and within TARGET_LIMIT)."""
+    if not all(math.isfinite(v) for v in values):
+        return "non-finite value"
+    if not all(abs(v) <= TARGET_LIMIT for v in values):
+        return f"value beyond {TARGET_LIMIT:g}"
+    return ""
 
 
 class VehicleCommands:
@@ -183,8 +187,9 @@ class VehicleCommands:
     def set_position_target_ned(self, north_m: float, east_m: float, down_m: float,
                                 yaw_rad: float | None = None) -> CommandOutcome:
         values = (north_m, east_m, down_m) + ((yaw_rad,) if yaw_rad is not None else ())
-        if not _in_range(values):
-            return CommandOutcome(Result.DENIED, "Position target: value out of range")
+        problem = _target_problem(values)
+        if problem:
+            return CommandOutcome(Result.DENIED, f"Position target: {problem}")
         refusal = self._guided_only("Position target")
         if refusal:
             return refusal
@@ -197,8 +202,9 @@ class VehicleCommands:
                                 body: bool = False) -> CommandOutcome:
         fw = self.fw
         values = (v_north, v_east, v_down) + ((yaw_rad,) if yaw_rad is not None else ())
-        if not _in_range(values):
-            return CommandOutcome(Result.DENIED, "Velocity target: value out of range")
+        problem = _target_problem(values)
+        if problem:
+            return CommandOutcome(Result.DENIED, f"Velocity target: {problem}")
         refusal = self._guided_only("Velocity target")
         if refusal:
             return refusal

@@ -220,9 +220,12 @@ def test_a_gps_outage_in_guided_lands_and_reports_it():
 
 
 @pytest.mark.parametrize("call", ["set_position_target_ned", "set_velocity_target_ned"])
-@pytest.mark.parametrize("value", [1.8e308, -2e6, math.nan])
-def test_a_target_beyond_any_place_is_refused_before_it_reaches_the_controllers(call, value):
-    """The fuzz test's 1.8e308 m overflowed the position controller: the VehicleApi refuses
+@pytest.mark.parametrize(("value", "reason"), [(1.7e308, "value beyond 1e+06"),
+                                             (-2e6, "value beyond 1e+06"),
+                                             (math.nan, "non-finite value")])
+def test_a_target_beyond_any_place_is_refused_before_it_reaches_the_controllers(call, value,
+                                                                               reason):
+    """The fuzz test's 1.79e308 m overflowed the position controller: the VehicleApi refuses
     what the MAVLink layer already drops (magnitudes over 1e6), whatever the mode."""
     outcome = getattr(Firmware(), call)(value, 0.0, -5.0)
-    assert outcome.result == Result.DENIED and "out of range" in outcome.reason
+    assert outcome.result == Result.DENIED and outcome.reason.endswith(reason)

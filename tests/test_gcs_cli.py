@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -41,8 +42,27 @@ def first_line(proc: subprocess.Popen, timeout: float) -> str:
 
 FIRST_INSTANCE = 64  #: the shared vehicle runs on the first free instance from here
 LAUNCH_TRIES = 3
-"""Starts of the shared vehicle that may find their instance taken meanwhile (another test run
+"""Starts of a vehicle that may find their instance taken meanwhile (another test run
 beside this one started a vehicle there between the look and the start)."""
+
+
+def start_sitl(work_dir: Path, first_instance: int, *args: str
+               ) -> tuple[subprocess.Popen, int]:
+    """A `sitl` with ``args`` on the first free instance from ``first_instance``, once it said
+    READY; (its process, its instance). Its stderr goes to WORK_DIR/sitl.err."""
+    for _ in range(LAUNCH_TRIES):
+        instance = free_instance(first_instance)
+        with open(work_dir / "sitl.err", "w") as err:
+            proc = subprocess.Popen([sys.executable, "-m", "sitl", "--instance", str(instance),
+                                     *args], stdout=subprocess.PIPE, stderr=err, text=True,
+                                    cwd=work_dir)
+        if first_line(proc, 30.0).startswith("READY"):
+            return proc, instance
+        proc.kill()
+        proc.wait()
+        said = (work_dir / "sitl.err").read_text()
+        assert f"instance {instance} is in use" in said, f"no READY line from sitl: {said}"
+    raise AssertionError(f"the instance was taken before sitl started {LAUNCH_TRIES} times")
 
 
 @pytest.fixture(scope="module")
@@ -58,21 +78,8 @@ def vehicle(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, int
     port = free_udp_port()
     work_dir = tmp_path_factory.mktemp("sitl")
     (work_dir / "steps.parm").write_text("DISARM_DELAY 0\n")
-    for _ in range(LAUNCH_TRIES):
-        instance = free_instance(FIRST_INSTANCE)
-        with open(work_dir / "sitl.err", "w") as err:
-            proc = subprocess.Popen([sys.executable, "-m", "sitl", "--instance", str(instance),
-                                     "--speedup", "5", "--out", f"udp:127.0.0.1:{port}",
-                                     "--params", "steps.parm"],
-                                    stdout=subprocess.PIPE, stderr=err, text=True, cwd=work_dir)
-        if first_line(proc, 30.0).startswith("READY"):
-            break
-        proc.kill()
-        proc.wait()
-        said = (work_dir / "sitl.err").read_text()
-        assert f"instance {instance} is in use" in said, f"no READY line from sitl: {said}"
-    else:
-        raise AssertionError(f"the instance was taken before sitl started {LAUNCH_TRIES} times")
+    proc, instance = start_sitl(work_dir, FIRST_INSTANCE, "--speedup", "5", "--out",
+                                f"udp:127.0.0.1:{port}", "--params", "steps.parm")
     try:
         yield f"udpin:127.0.0.1:{port}", 1 + instance
     finally:
@@ -191,13 +198,9 @@ def test_flight_refused_arm_guided_arm_takeoff_watch_goto_attitude_land(url, sys
 def test_sysid_chooses_among_vehicles_sharing_a_port(url, vehicle, tmp_path):
     """A second vehicle sends to the same UDP port: --sysid talks to either, and each `gcs`
     says which vehicle it talks to."""
-    other = free_instance(55)
     port = url.rsplit(":", 1)[1]
-    proc = subprocess.Popen([sys.executable, "-m", "sitl", "--instance", str(other), "--out",
-                             f"udp:127.0.0.1:{port}"], stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL, text=True, cwd=tmp_path)
+    proc, other = start_sitl(tmp_path, 55, "--out", f"udp:127.0.0.1:{port}")
     try:
-        assert proc.stdout.readline().startswith("READY")
         for sysid in (vehicle[1], 1 + other):
             done = gcs("--sysid", str(sysid), "param", "get", "SYSID_THISMAV", url=url)
             assert done.returncode == 0, done.stderr
