@@ -349,6 +349,7 @@ class Firmware:
             yaw_slew=math.radians(p.as_float("ATC_SLEW_YAW") / 100.0),
             circle_radius=p.as_float("CIRCLE_RADIUS") / 100.0,
             circle_rate=math.radians(p.as_float("CIRCLE_RATE")),
+            auto_options=int(p.get("AUTO_OPTIONS")),
         )
         if self._nav is None:
             self._nav = Navigator(self.position_ctl, limits, self.frame)

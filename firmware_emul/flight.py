@@ -132,8 +132,8 @@ class NavLimits:
     above and below [m] (the error that saturates the climb rate: PILOT_SPEED_UP/DN over
     PSC_POSZ_P), hover thrust and maximum thrust [N], RTL speed [m/s], final altitude [m] and
     loiter time [s]; WP_YAW_BEHAVIOR, the heading slew rate of the automatic heading modes
-    (ATC_SLEW_YAW) [rad/s], and the LOITER_TURNS defaults CIRCLE_RADIUS [m] and CIRCLE_RATE
-    [rad/s, positive clockwise]."""
+    (ATC_SLEW_YAW) [rad/s], the LOITER_TURNS defaults CIRCLE_RADIUS [m] and CIRCLE_RATE
+    [rad/s, positive clockwise], and the AUTO_OPTIONS bitmask."""
 
     angle_max: float
     wpnav_speed: float
@@ -156,6 +156,7 @@ class NavLimits:
     yaw_slew: float = math.radians(60.0)
     circle_radius: float = 10.0
     circle_rate: float = math.radians(20.0)
+    auto_options: int = 0
 
 
 # A named tuple: built once per SPLINE_WAYPOINT item.

@@ -22,6 +22,7 @@ from firmware_emul.flight import (
     Setpoint,
     auto_yaw_default,
 )
+from firmware_emul.modes.base import THROTTLE_ZERO
 from firmware_emul.modes.rtl import rtl_step
 from firmware_emul.nav_frame import NavFrame
 from firmware_emul.vehicle_api import MissionItem
@@ -55,6 +56,14 @@ DO_COMMANDS = frozenset({CONDITION_YAW, DO_CHANGE_SPEED, DO_LAND_START, DO_SET_R
                          DO_SET_ROI_NONE, DO_SET_ROI})
 AUTO_COMMANDS = NAV_COMMANDS | DO_COMMANDS | {DO_JUMP}
 
+#: AUTO_OPTIONS bit 1 (ArduCopter AllowTakeOffWithoutRaisingThrottle): a mission's takeoff
+#: from the ground starts without the pilot raising the throttle (bit 0, allow arming, is
+#: ``vehicle.arming``'s).
+AUTO_OPTIONS_TAKEOFF_WITHOUT_THROTTLE = 2
+#: AUTO_OPTIONS bit 2 (ArduCopter IgnorePilotYaw): the pilot's yaw stick does not turn the
+#: vehicle in AUTO (it still does during a landing, as ArduCopter's use_pilot_yaw).
+AUTO_OPTIONS_IGNORE_PILOT_YAW = 4
+
 #: A DO_JUMP repeat count of -1 repeats forever (ArduPilot AP_MISSION_JUMP_REPEAT_FOREVER).
 JUMP_REPEAT_FOREVER = -1
 
@@ -84,6 +93,9 @@ class MissionExecutor:
         self.done = False
         self.jump_counts: dict[int, int] = {}  # DO_JUMP seq -> jumps made
         self.do_end = 0  # the item after the DO commands of the current NAV command
+        #: ArduCopter's auto_armed: the pilot has raised the throttle (or there is no pilot,
+        #: or AUTO_OPTIONS bit 1) since AUTO was entered, so a takeoff from the ground may start
+        self.throttle_raised = False
         #: called with each mission item the vehicle starts (the onboard log's CMD)
         self.item_started: Callable[[MissionItem], None] | None = None
 
@@ -96,9 +108,29 @@ class MissionExecutor:
     def resume(self, state: NavState) -> None:
         """AUTO entered: resume at the current item; a finished (or emptied) mission starts
         again."""
+        self.throttle_raised = False
         if self.done or self.current_item is None:
             self.index = 0
         self.start(self.index, state)
+
+    def waits_for_throttle(self, pilot_throttle: float | None) -> bool:
+        """A takeoff item waits on the ground for the pilot to raise the throttle, as
+        ArduCopter's AUTO until auto_armed: ``pilot_throttle`` [0, 1] is the pilot's throttle,
+        None without a pilot (this vehicle flies without a radio, so no pilot asks for
+        nothing). Once raised (or with AUTO_OPTIONS bit 1) the takeoff goes on."""
+        if not self.throttle_raised and (
+                pilot_throttle is None or pilot_throttle >= THROTTLE_ZERO
+                or self.nav.limits.auto_options & AUTO_OPTIONS_TAKEOFF_WITHOUT_THROTTLE):
+            self.throttle_raised = True
+        item = self.current_item
+        return not self.throttle_raised and item is not None and item.command == NAV_TAKEOFF
+
+    def uses_pilot_yaw(self) -> bool:
+        """The pilot's yaw stick turns the vehicle (ArduCopter ModeAuto::use_pilot_yaw):
+        unless AUTO_OPTIONS bit 2, and always while landing."""
+        item = self.current_item
+        return (not self.nav.limits.auto_options & AUTO_OPTIONS_IGNORE_PILOT_YAW
+                or (item is not None and item.command == NAV_LAND))
 
     def start(self, index: int, state: NavState) -> None:
         """Begin (or restart) the mission at item ``index``; from the first item (0 or 1) the

@@ -30,6 +30,7 @@ from firmware_emul.mission import (
     NAV_LOITER_UNLIM,
     NAV_RETURN_TO_LAUNCH,
     NAV_SPLINE_WAYPOINT,
+    NAV_TAKEOFF,
     NAV_WAYPOINT,
 )
 from firmware_emul.vehicle.modes import Mode
@@ -395,6 +396,63 @@ def test_auto_options_bit_0_allows_arming_in_auto() -> None:
         assert outcome.ok == armable, outcome.reason
         if not armable:
             assert outcome.reason == "Arm: Mode not armable"
+
+
+THROTTLE_DOWN = (1500, 1500, 1000, 1500, 0, 0, 0, 0)  # RC override: sticks centred, throttle low
+YAW_RIGHT = (1500, 1500, 1500, 1900, 0, 0, 0, 0)  # throttle mid, yaw stick right
+CENTRED = (1500, 1500, 1500, 1500, 0, 0, 0, 0)
+
+
+def hold_sticks(sim: InProcessSim, channels: tuple[int, ...], seconds: float) -> float:
+    """Fly ``seconds`` renewing the RC override ``channels`` every DT; the highest altitude
+    reached [m, truth]."""
+    highest = [sim.world.outputs()[2]]
+
+    def renew(s: InProcessSim) -> None:
+        s.firmware.rc_override(channels)
+        highest[0] = max(highest[0], s.world.outputs()[2])
+
+    renew(sim)
+    fly(sim, seconds, renew)
+    return highest[0]
+
+
+@pytest.mark.slow
+def test_auto_options_bit_1_lets_a_takeoff_start_without_raising_the_throttle() -> None:
+    for options, climbs in ((1, False), (3, True)):
+        sim = vehicle({"AUTO_OPTIONS": options})
+        fw = sim.firmware
+        sim.run_for(6.0)
+        assert fw.set_mission(0, [item(0, NAV_WAYPOINT), item(1, NAV_TAKEOFF, alt=3.0)]).ok
+        assert fw.set_mode(Mode.AUTO).ok
+        fw.rc_override(THROTTLE_DOWN)
+        assert fw.arm().ok
+        highest = hold_sticks(sim, THROTTLE_DOWN, 5.0)
+        if climbs:
+            assert highest > 2.5
+        else:  # idles on the ground until the pilot raises the throttle, as ArduCopter
+            assert highest < 0.2 and fw.motors == (fw.spin_arm,) * 4
+            assert hold_sticks(sim, CENTRED, 5.0) > 2.5
+            assert hold_sticks(sim, THROTTLE_DOWN, 1.0) > 2.5  # raised once is enough
+
+
+@pytest.mark.slow
+def test_the_pilots_yaw_turns_auto_unless_auto_options_bit_2() -> None:
+    for options, turns in ((0, True), (4, False)):
+        sim = airborne({"AUTO_OPTIONS": options})
+        n0, e0 = here(sim)
+        start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_LOITER_UNLIM, n0, e0)])
+        sim.run_for(1.0)
+        h0 = heading_deg(sim)
+        hold_sticks(sim, YAW_RIGHT, 1.0)
+        hold_sticks(sim, CENTRED, 0.5)
+        turned = (heading_deg(sim) - h0) % 360.0
+        if turns:  # clockwise at up to ATC_RATE_Y_MAX, then held where the stick left it
+            assert 20.0 < turned < 200.0
+            hold_sticks(sim, CENTRED, 3.0)
+            assert angle_between_deg(heading_deg(sim), h0 + turned) < 5.0
+        else:
+            assert angle_between_deg(turned, 0.0) < 3.0
 
 
 def test_a_do_jump_to_a_missing_item_is_refused() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import ClassVar
 
 from firmware_emul.control.position import LeanTarget
-from firmware_emul.flight import Navigator, NavState, PilotInput, Setpoint
+from firmware_emul.flight import AutoYaw, Navigator, NavState, PilotInput, Setpoint
 from firmware_emul.mission import MissionExecutor
 from firmware_emul.modes.base import FlightMode
 from firmware_emul.vehicle.modes import Mode
@@ -26,6 +26,13 @@ class Auto(FlightMode):
         self.mission.resume(state)
 
     def setpoint(self, nav: Navigator, state: NavState, pilot: PilotInput) -> Setpoint:
+        """The mission's setpoint; the pilot's yaw stick, where AUTO_OPTIONS lets it, turns
+        the heading at its rate and holds it from then on (ArduCopter's AutoYaw pilot rate)
+        until the next NAV command sets the heading mode again."""
+        if pilot.yaw != 0.0 and self.mission.uses_pilot_yaw():
+            nav.auto_yaw = AutoYaw.HOLD
+            rate = nav.pilot_yaw(pilot)
+            return self.mission.step(state)._replace(yaw_rate=rate)
         return self.mission.step(state)
 
     def lean(self, nav: Navigator, state: NavState, pos: tuple[float, float],
@@ -45,7 +52,9 @@ class Auto(FlightMode):
                       touched_down: bool) -> bool:
         """ArduCopter's AUTO idles on the ground once landed (make_safe_ground_handling)
         unless a takeoff item is flying; this one also flies a first waypoint from the ground
-        (ArduCopter needs a takeoff item), so only a touchdown after arming idles it."""
+        (ArduCopter needs a takeoff item), so only a touchdown after arming idles it. A
+        takeoff item waits for the pilot's throttle (``MissionExecutor.waits_for_throttle``)."""
         item = self.mission.current_item
         return (item is None or self.mission.done
-                or (touched_down and not nav.taking_off))
+                or (touched_down and not nav.taking_off)
+                or self.mission.waits_for_throttle(None if pilot is None else pilot.throttle))

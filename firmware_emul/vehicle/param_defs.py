@@ -187,7 +187,7 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
        "LOITER_TURNS angular rate (its size; the item's radius sign gives the direction)"),
     _i("AUTO_OPTIONS", 0, 0, 255, "",
        "AUTO options bitmask: 1 allow arming in AUTO, 2 allow takeoff without raising the "
-       "throttle (always so here: AUTO needs no pilot), 4 ignore pilot yaw (always so here)"),
+       "throttle (without a pilot none is needed), 4 ignore pilot yaw (except while landing)"),
     _i("RTL_ALT", 1500, 200, 300000, "cm", "RTL return altitude above home"),
     _i("RTL_ALT_FINAL", 0, 0, 1000, "cm", "RTL final altitude, 0 = land"),
     _i("RTL_SPEED", 0, 0, 2000, "cm/s", "RTL horizontal speed, 0 = WPNAV_SPEED"),
