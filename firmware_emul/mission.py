@@ -93,6 +93,9 @@ class MissionExecutor:
         self.done = False
         self.jump_counts: dict[int, int] = {}  # DO_JUMP seq -> jumps made
         self.do_end = 0  # the item after the DO commands of the current NAV command
+        #: the DO command that runs once a CONDITION_YAW has reached its heading (AP_Mission
+        #: holds the DO commands after a condition until it verifies); None: none waits
+        self.do_after_yaw: int | None = None
         #: ArduCopter's auto_armed: the pilot has raised the throttle (or there is no pilot,
         #: or AUTO_OPTIONS bit 1) since AUTO was entered, so a takeoff from the ground may start
         self.throttle_raised = False
@@ -184,6 +187,7 @@ class MissionExecutor:
         nav.end_circle()
         nav.loiter_until_us = None
         nav.landing = False
+        self.do_after_yaw = None  # a new NAV command stops a DO command still running
         mission = self.items
         visited = 0
         while True:
@@ -214,12 +218,39 @@ class MissionExecutor:
             self.index += 1
         if self.item_started is not None:
             self.item_started(item)
-        end = self.index + 1
+        self.do_end = self._run_do_commands(self.index + 1, state)
+
+    def _run_do_commands(self, first: int, state: NavState) -> int:
+        """Run the DO commands from item ``first`` up to the next NAV command or DO_JUMP, as
+        AP_Mission runs them while a NAV command flies; a CONDITION_YAW holds back the ones
+        after it until its heading is reached (``do_after_yaw``). Returns the item after
+        the last DO command of the run."""
+        mission = self.items
+        end = first
+        self.do_after_yaw = None
         while end < len(mission) and mission[end].command not in NAV_COMMANDS and (
                 mission[end].command != DO_JUMP):
             self._run_do(mission[end], state)
             end += 1
-        self.do_end = end
+            if mission[end - 1].command == CONDITION_YAW and self.nav.auto_yaw == AutoYaw.FIXED:
+                self.do_after_yaw = end
+                break
+        while end < len(mission) and mission[end].command not in NAV_COMMANDS and (
+                mission[end].command != DO_JUMP):
+            end += 1
+        return end
+
+    def _verify_yaw(self, state: NavState) -> None:
+        """A CONDITION_YAW holds back the DO commands after it: it keeps the heading mode
+        FIXED (the legs of a waypoint would take it back) until the heading is within 2 deg
+        of its target, then the DO commands after it run (ArduCopter's verify_yaw)."""
+        first = self.do_after_yaw
+        if first is None:
+            return
+        nav = self.nav
+        nav.auto_yaw = AutoYaw.FIXED
+        if nav.fixed_yaw_reached(state.yaw):
+            self._run_do_commands(first, state)
 
     def _begin_nav(self, item: MissionItem, state: NavState) -> str:
         """Set the targets of a NAV command; the reason it cannot be flown, or ""."""
@@ -342,6 +373,7 @@ class MissionExecutor:
         if item is None or self.done:
             self.done = True
             return nav.hold(state)
+        self._verify_yaw(state)
         cmd = item.command
         if cmd == NAV_TAKEOFF:
             if state.altitude >= (nav.target_alt or 0.0) - 0.3:

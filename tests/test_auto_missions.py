@@ -16,6 +16,7 @@ from collections.abc import Callable
 
 import pytest
 
+from firmware_emul.flight import AutoYaw
 from firmware_emul.mission import (
     CONDITION_YAW,
     DO_CHANGE_SPEED,
@@ -200,6 +201,26 @@ def test_condition_yaw_in_a_mission_turns_to_the_heading() -> None:
     sim.run_for(4.0)
     assert angle_between_deg(heading_deg(sim), 135.0) < 3.0
     assert sim.firmware.nav.fixed_yaw_reached(sim.firmware.ahrs.estimate().yaw)
+
+
+@pytest.mark.slow
+def test_condition_yaw_holds_back_the_do_commands_after_it_until_turned() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    h0 = heading_deg(sim)
+    behind = math.radians(h0 + 180.0)
+    roi = (n0 + 20.0 * math.cos(behind), e0 + 20.0 * math.sin(behind))
+    # 90 deg clockwise at 30 deg/s (3 s), then an ROI behind the vehicle
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_LOITER_UNLIM, n0, e0),
+                item(2, CONDITION_YAW, p1=90.0, p2=30.0, p3=1.0, p4=1.0),
+                item(3, DO_SET_ROI_LOCATION, *roi)])
+    sim.run_for(2.0)
+    fw = sim.firmware
+    assert fw.nav.auto_yaw == AutoYaw.FIXED and fw.nav.roi_ne is None  # the ROI waits
+    assert angle_between_deg(heading_deg(sim), h0 + 60.0) < 8.0
+    sim.run_for(6.0)  # turned, then the ROI ran and the nose turned to it
+    assert fw.nav.auto_yaw == AutoYaw.ROI
+    assert angle_between_deg(heading_deg(sim), h0 + 180.0) < 3.0
 
 
 @pytest.mark.slow
