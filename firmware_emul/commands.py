@@ -13,7 +13,16 @@ from typing import TYPE_CHECKING
 
 from firmware_emul.flight import PilotInput
 from firmware_emul.logger.onboard import ARM_METHOD_MAVLINK, ERR_FLIGHT_MODE
-from firmware_emul.mission import AUTO_COMMANDS, DO_JUMP, DO_LAND_START, FLOWN_FRAMES
+from firmware_emul.mission import (
+    AUTO_COMMANDS,
+    DO_JUMP,
+    DO_LAND_START,
+    FLOWN_FRAMES,
+    SPEED_TYPE_AIRSPEED,
+    SPEED_TYPE_CLIMB,
+    SPEED_TYPE_DESCENT,
+    SPEED_TYPE_GROUNDSPEED,
+)
 from firmware_emul.telemetry import prearm_inputs
 from firmware_emul.vehicle.failsafe import (
     MAV_SEVERITY_CRITICAL,
@@ -277,10 +286,15 @@ class VehicleCommands:
         fw.nav.set_roi(fw.frame.to_local(lat_deg, lon_deg))
         return ACCEPTED
 
-    def change_speed(self, speed_mps: float) -> CommandOutcome:
+    def change_speed(self, speed_mps: float, speed_type: int = 1) -> CommandOutcome:
         if not math.isfinite(speed_mps) or speed_mps <= 0.0 or speed_mps > 50.0:
             return CommandOutcome(Result.DENIED, f"Change speed: bad speed {speed_mps!r}")
-        self.fw.nav.set_speed(speed_mps)
+        if speed_type in (SPEED_TYPE_CLIMB, SPEED_TYPE_DESCENT):
+            self.fw.nav.set_vertical_speed(speed_mps, climb=speed_type == SPEED_TYPE_CLIMB)
+        elif speed_type in (SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED):
+            self.fw.nav.set_speed(speed_mps)
+        else:
+            return CommandOutcome(Result.DENIED, f"Change speed: bad speed type {speed_type!r}")
         return ACCEPTED
 
     # -- pilot input ---------------------------------------------------------------------------

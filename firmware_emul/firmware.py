@@ -736,8 +736,8 @@ class Firmware:
     def set_roi(self, lat_deg: float | None, lon_deg: float | None) -> CommandOutcome:
         return self.commands.set_roi(lat_deg, lon_deg)
 
-    def change_speed(self, speed_mps: float) -> CommandOutcome:
-        return self.commands.change_speed(speed_mps)
+    def change_speed(self, speed_mps: float, speed_type: int = 1) -> CommandOutcome:
+        return self.commands.change_speed(speed_mps, speed_type)
 
     def manual_control(self, x: float, y: float, z: float, r: float) -> None:
         self.commands.manual_control(x, y, z, r)

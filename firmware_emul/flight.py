@@ -228,6 +228,12 @@ class Navigator:
         self.velocity_target: tuple[float, float, float] | None = None  # north, east, climb
         self.velocity_target_us = 0
         self.speed = self.limits.wpnav_speed
+        #: DO_CHANGE_SPEED climb and descent speeds [m/s] (None: not changed; the altitude
+        #: target then steps to each leg's altitude as before)
+        self.climb_speed: float | None = None
+        self.descent_speed: float | None = None
+        self.paced_alt: float | None = None  # the altitude target moved at those speeds [m]
+        self.paced_us = 0  # when it was moved last [us]
         self.lean = (0.0, 0.0)
         self.lean_target = NO_LEAN  # the position loop's last output (for the onboard log)
         self.warnings: list[str] = []
@@ -263,6 +269,7 @@ class Navigator:
         self.loiter_until_us = None
         self.end_circle()
         self.auto_yaw = AutoYaw.HOLD
+        self.paced_alt = None
         self.pos_ctl.reset()
         mode.enter(self, nav)
 
@@ -300,7 +307,8 @@ class Navigator:
         if speed > self.speed:
             v_north, v_east = v_north * self.speed / speed, v_east * self.speed / speed
         lim = self.limits
-        climb = max(-lim.speed_down, min(lim.speed_up, -v_down))
+        climb = max(-(self.descent_speed or lim.speed_down),
+                    min(self.climb_speed or lim.speed_up, -v_down))
         self.velocity_target = (v_north, v_east, climb)
         self.velocity_target_us = now_us
         if yaw is not None:
@@ -313,6 +321,16 @@ class Navigator:
         """DO_CHANGE_SPEED: horizontal speed of position moves [m/s], within (0, 50]."""
         self.speed = max(0.1, min(speed, 50.0))
         self.pos_ctl.gains = replace(self.pos_ctl.gains, wpnav_speed=self.speed)
+
+    def set_vertical_speed(self, speed: float, climb: bool) -> None:
+        """DO_CHANGE_SPEED speed types 2 (``climb``) and 3: the climb or descent speed of
+        position moves [m/s], within (0, 50] (ArduCopter's wp_nav set_speed_up / _down): the
+        altitude target then moves toward each leg's altitude at that speed."""
+        speed = max(0.1, min(speed, 50.0))
+        if climb:
+            self.climb_speed = speed
+        else:
+            self.descent_speed = speed
 
     def set_fixed_yaw(self, angle_deg: float, rate_dps: float, direction: int, relative: bool,
                       heading: float) -> None:
@@ -544,11 +562,34 @@ class Navigator:
         return target
 
     def hold(self, nav: NavState) -> Setpoint:
-        """Fly to / hold the position and altitude targets (GUIDED, and the legs of RTL/AUTO)."""
+        """Fly to / hold the position and altitude targets (GUIDED, and the legs of RTL/AUTO);
+        after a DO_CHANGE_SPEED climb or descent speed the altitude demand moves toward the
+        target at that speed (``paced_altitude``)."""
         alt = self.target_alt if self.target_alt is not None else nav.altitude
         if self.taking_off and abs(alt - nav.altitude) < 0.1:
             self.taking_off = False
+        if self.climb_speed is not None or self.descent_speed is not None:
+            paced, climb = self.paced_altitude(alt, nav)
+            return Setpoint(*self.lean, self.target_yaw, climb=climb,  # type: ignore[arg-type]
+                            altitude=paced)
         return Setpoint(*self.lean, self.target_yaw, altitude=alt)  # type: ignore[arg-type]
+
+    def paced_altitude(self, target: float, nav: NavState) -> tuple[float, float]:
+        """The altitude demand [m] moved one fast-loop tick toward ``target`` [m] at the
+        climb speed up and the descent speed down (DO_CHANGE_SPEED, else WPNAV_SPEED_UP /
+        WPNAV_SPEED_DN), and its rate [m/s] as the climb feed-forward. It starts from the
+        altitude, and again whenever the vehicle sits on the ground or the demand was not
+        moved on the tick before (another mode or target flew meanwhile)."""
+        lim = self.limits
+        paced = self.paced_alt
+        if paced is None or nav.landed or nav.t_us - self.paced_us > 2e6 * self.fast_dt:
+            paced = nav.altitude
+        self.paced_us = nav.t_us
+        up = (self.climb_speed or lim.speed_up) * self.fast_dt
+        down = (self.descent_speed or lim.speed_down) * self.fast_dt
+        step = max(-down, min(up, target - paced))
+        self.paced_alt = paced + step
+        return self.paced_alt, step / self.fast_dt
 
     def land(self, nav: NavState) -> Setpoint:
         """The landing descent (LAND, and the last legs of RTL and AUTO): LAND_SPEED_HIGH,

@@ -64,6 +64,13 @@ AUTO_OPTIONS_TAKEOFF_WITHOUT_THROTTLE = 2
 #: vehicle in AUTO (it still does during a landing, as ArduCopter's use_pilot_yaw).
 AUTO_OPTIONS_IGNORE_PILOT_YAW = 4
 
+#: DO_CHANGE_SPEED param1 (MAVLink SPEED_TYPE): air and ground speed are both a copter's
+#: horizontal move speed; climb and descent speed pace its altitude changes.
+SPEED_TYPE_AIRSPEED = 0
+SPEED_TYPE_GROUNDSPEED = 1
+SPEED_TYPE_CLIMB = 2
+SPEED_TYPE_DESCENT = 3
+
 #: A DO_JUMP repeat count of -1 repeats forever (ArduPilot AP_MISSION_JUMP_REPEAT_FOREVER).
 JUMP_REPEAT_FOREVER = -1
 
@@ -334,11 +341,11 @@ class MissionExecutor:
             self.item_started(item)
         command = item.command
         if command == DO_CHANGE_SPEED:
-            # param1 speed type: 0 airspeed, 1 ground speed (both the horizontal speed of a
-            # copter), 2 climb and 3 descent speed (not changed here); param2 [m/s], -1 = no
-            # change
-            if item.param1 in (0.0, 1.0) and item.param2 > 0.0:
+            # param1 the SPEED_TYPE, param2 [m/s], -1 = no change
+            if item.param1 in (SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED) and item.param2 > 0.0:
                 nav.set_speed(item.param2)
+            elif item.param1 in (SPEED_TYPE_CLIMB, SPEED_TYPE_DESCENT) and item.param2 > 0.0:
+                nav.set_vertical_speed(item.param2, climb=item.param1 == SPEED_TYPE_CLIMB)
         elif command == CONDITION_YAW:
             angle, rate = item.param1, item.param2
             if not (0.0 <= angle <= 360.0 and math.isfinite(rate)):

@@ -203,7 +203,10 @@ class VehicleApi(Protocol):
         hold (as ArduCopter); the horizontal speed is limited to WPNAV_SPEED."""
         ...
 
-    def change_speed(self, speed_mps: float) -> CommandOutcome: ...
+    def change_speed(self, speed_mps: float, speed_type: int = 1) -> CommandOutcome:
+        """MAV_CMD_DO_CHANGE_SPEED: ``speed_type`` 0 (air) or 1 (ground) the horizontal move
+        speed, 2 the climb and 3 the descent speed [m/s] (ArduCopter's SPEED_TYPE)."""
+        ...
 
     def set_attitude_target(self, quaternion: tuple[float, float, float, float] | None,
                             body_rates: Vec3 | None, thrust: float) -> CommandOutcome:

@@ -138,8 +138,8 @@ class VehicleDouble:
                                 yaw_rad: float | None = None, body: bool = False):
         return self._record("set_velocity_target_ned", v_north, v_east, v_down, yaw_rad, body)
 
-    def change_speed(self, speed_mps: float) -> CommandOutcome:
-        return self._record("change_speed", speed_mps)
+    def change_speed(self, speed_mps: float, speed_type: int = 1) -> CommandOutcome:
+        return self._record("change_speed", speed_mps, speed_type)
 
     def set_attitude_target(self, quaternion: tuple[float, float, float, float] | None,
                             body_rates: tuple[float, float, float] | None,

@@ -291,6 +291,35 @@ def test_do_change_speed_in_a_mission_and_as_a_command() -> None:
     assert sum(speeds) / len(speeds) == pytest.approx(4.0, abs=0.4)
 
 
+def climb_rate(sim: InProcessSim, seconds: float) -> float:
+    """The mean climb rate [m/s, truth] over the next ``seconds``."""
+    z0 = sim.world.outputs()[2]
+    sim.run_for(seconds)
+    return (sim.world.outputs()[2] - z0) / seconds
+
+
+@pytest.mark.slow
+def test_do_change_speed_climb_and_descent_speeds_pace_the_altitude() -> None:
+    sim = airborne()
+    n0, e0 = here(sim)
+    # climb 1 m/s (type 2), descend 0.5 m/s (type 3): 5 -> 15 m, then down to 10 m
+    start(sim, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, n0, e0, alt=5.0),
+                item(2, DO_CHANGE_SPEED, p1=2.0, p2=1.0, p3=-1.0),
+                item(3, DO_CHANGE_SPEED, p1=3.0, p2=0.5, p3=-1.0),
+                item(4, NAV_WAYPOINT, n0, e0, alt=15.0),
+                item(5, NAV_WAYPOINT, n0, e0, alt=10.0)])
+    fw = sim.firmware
+    sim.run_for(2.0)
+    assert fw.nav.climb_speed == 1.0 and fw.nav.descent_speed == 0.5
+    assert climb_rate(sim, 4.0) == pytest.approx(1.0, abs=0.1)  # PILOT_SPEED_UP is 2.5
+    assert sim.run_until(lambda s: s.firmware.mission_executor.index == 5, 15.0)
+    sim.run_for(2.0)
+    assert climb_rate(sim, 4.0) == pytest.approx(-0.5, abs=0.1)
+    assert fw.change_speed(2.0, 2).ok and fw.nav.climb_speed == 2.0  # as a command
+    assert fw.change_speed(0.8, 3).ok and fw.nav.descent_speed == 0.8
+    assert fw.change_speed(1.0, 7).result == Result.DENIED
+
+
 @pytest.mark.slow
 def test_loiter_turns_circles_its_turns_around_the_point() -> None:
     sim = airborne()

@@ -109,9 +109,12 @@ def test_reposition_long_and_int(rig: Rig) -> None:
 
 def test_speed_home_mission_start_reboot(rig: Rig) -> None:
     assert _long(rig, 178, 1, 7.5, -1).result == 0
-    assert rig.vehicle.called("change_speed") == [(7.5,)]
+    assert rig.vehicle.called("change_speed") == [(7.5, 1)]
     assert _long(rig, 178, 1, -1).result == 0 and len(rig.vehicle.called("change_speed")) == 1
     assert _long(rig, 178, 1, NAN).result == Result.DENIED
+    assert _long(rig, 178, 2, 1.5).result == 0 and _long(rig, 178, 3, 0.5).result == 0
+    assert rig.vehicle.called("change_speed")[1:] == [(1.5, 2), (0.5, 3)]
+    assert _long(rig, 178, 4, 1.0).result == Result.DENIED  # SPEED_TYPE_ENUM_END
     assert _long(rig, 179, 1).result == 0
     assert _long(rig, 179, 0, 0, 0, 0, 52.0, 21.0, 100.0).result == 0
     assert rig.vehicle.called("set_home") == [(None, None, None), (52.0, 21.0, 100.0)]

@@ -372,7 +372,10 @@ class CommandService:
             return CommandOutcome(Result.ACCEPTED)
         if not (math.isfinite(speed) and 0.0 < speed <= MAX_SPEED_MPS):
             return _denied(f"Speed: must be in (0, {MAX_SPEED_MPS:g}] m/s, got {speed!r}")
-        return self._vehicle.change_speed(speed)
+        speed_type = r.params[0]
+        if speed_type not in (0.0, 1.0, 2.0, 3.0):  # SPEED_TYPE: air, ground, climb, descent
+            return _denied(f"Speed: unknown speed type {speed_type!r}")
+        return self._vehicle.change_speed(speed, int(speed_type))
 
     def _mission_start(self, r: CommandRequest, source: Source) -> CommandOutcome:
         first = r.params[0]
