@@ -114,8 +114,16 @@ class VehicleCommands:
         even when it is the current mode (the mission restarts where it stands)."""
         fw = self.fw
         previous = fw.modes.mode
-        ok, refusal = fw.modes.request(mode, reason, fw.position_valid, fw.now_us,
-                                       ignore_checks)
+        ok, refusal = True, ""
+        if mode == Mode.AUTO and fw.arming.armed and fw.landed:
+            # ArduCopter's ModeAuto::init, whatever ignore_checks says: armed on the ground,
+            # AUTO needs a mission that starts with a takeoff (a flip otherwise)
+            if not fw.mission_executor.starts_with_takeoff(list(fw.missions[0])):
+                fw.text(MAV_SEVERITY_CRITICAL, "Auto: Missing Takeoff Cmd")
+                ok, refusal = False, "Mode change to AUTO failed: init failed"
+        if ok:
+            ok, refusal = fw.modes.request(mode, reason, fw.position_valid, fw.now_us,
+                                           ignore_checks)
         if not ok:
             if fw.logger is not None:
                 fw.logger.error(ERR_FLIGHT_MODE, int(mode) & 0xFF)

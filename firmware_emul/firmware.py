@@ -490,6 +490,7 @@ class Firmware:
             if self.flight_mode.climb_rate_demand or self.nav.attitude_target is not None:
                 # a climb-rate demand starts from where the vehicle sits
                 self.nav.target_alt = nav.altitude
+            self.flight_mode.idle(self.nav, nav)
             return
         sp = self.nav.setpoint(self.flight_mode, nav, self._pilot_input())
         if self.nav.warnings:

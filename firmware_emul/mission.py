@@ -71,6 +71,9 @@ SPEED_TYPE_GROUNDSPEED = 1
 SPEED_TYPE_CLIMB = 2
 SPEED_TYPE_DESCENT = 3
 
+#: How many NAV commands (and DO_JUMPs) the takeoff check looks through (AP_Mission: 16).
+TAKEOFF_LOOK_AHEAD = 16
+
 #: A DO_JUMP repeat count of -1 repeats forever (ArduPilot AP_MISSION_JUMP_REPEAT_FOREVER).
 JUMP_REPEAT_FOREVER = -1
 
@@ -122,6 +125,34 @@ class MissionExecutor:
         if self.done or self.current_item is None:
             self.index = 0
         self.start(self.index, state)
+
+    def starts_with_takeoff(self, mission: list[MissionItem]) -> bool:
+        """The next NAV command AUTO would fly of ``mission`` (the stored one, about to be
+        flown) is a TAKEOFF, NAV_DELAYs before it skipped and DO_JUMPs followed, at most 16
+        NAV commands looked at (AP_Mission's starts_with_takeoff_cmd, from the current item,
+        or the first one if the mission is done)."""
+        index = 0 if self.done or not 0 <= self.index < len(mission) else self.index
+        index = max(index, 1)
+        jumps = dict(self.jump_counts)
+        looked = 0
+        while index < len(mission) and looked < TAKEOFF_LOOK_AHEAD:
+            item = mission[index]
+            if item.command == DO_JUMP:
+                target, repeat = item.param1, item.param2
+                done = jumps.get(item.seq, 0)
+                if (math.isfinite(target) and target == int(target)
+                        and 1 <= target < len(mission)
+                        and (repeat <= JUMP_REPEAT_FOREVER or done < repeat)):
+                    jumps[item.seq] = done + 1
+                    index = int(target)
+                    looked += 1
+                    continue
+            elif item.command in NAV_COMMANDS:
+                if item.command != NAV_DELAY:
+                    return item.command == NAV_TAKEOFF
+                looked += 1
+            index += 1
+        return False
 
     def waits_for_throttle(self, pilot_throttle: float | None) -> bool:
         """A takeoff item waits on the ground for the pilot to raise the throttle, as

@@ -505,6 +505,58 @@ def test_the_pilots_yaw_turns_auto_unless_auto_options_bit_2() -> None:
             assert angle_between_deg(turned, 0.0) < 3.0
 
 
+def armed_on_the_ground(params: dict[str, float] | None = None) -> InProcessSim:
+    """A vehicle armed in GUIDED on the ground, its STATUSTEXTs so far dropped."""
+    sim = vehicle(params)
+    fw = sim.firmware
+    assert sim.run_until(lambda s: fw.set_mode(Mode.GUIDED).ok, 20.0)
+    assert sim.run_until(lambda s: fw.arm().ok, 20.0)
+    fw.statustexts()
+    return sim
+
+
+def test_auto_from_the_ground_needs_a_takeoff_first() -> None:
+    sim = armed_on_the_ground()
+    fw = sim.firmware
+    assert fw.set_mission(0, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, 10.0, 0.0)]).ok
+    outcome = fw.set_mode(Mode.AUTO)
+    assert outcome.result == Result.FAILED
+    assert outcome.reason == "Mode change to AUTO failed: init failed"
+    assert (2, "Auto: Missing Takeoff Cmd") in fw.statustexts()  # MAV_SEVERITY_CRITICAL
+    assert fw.modes.mode == Mode.GUIDED
+    # NAV_DELAY before the takeoff is skipped by the check (AP_Mission starts_with_takeoff_cmd)
+    assert fw.set_mission(0, [item(0, NAV_WAYPOINT), item(1, NAV_DELAY, p1=1.0),
+                              item(2, NAV_TAKEOFF, alt=3.0)]).ok
+    assert fw.set_mode(Mode.AUTO).ok
+
+
+@pytest.mark.slow
+def test_a_takeoff_item_behind_a_delay_flies_and_the_air_needs_none() -> None:
+    sim = armed_on_the_ground()
+    fw = sim.firmware
+    assert fw.set_mission(0, [item(0, NAV_WAYPOINT), item(1, NAV_DELAY, p1=2.0),
+                              item(2, NAV_TAKEOFF, alt=3.0)]).ok
+    assert fw.set_mode(Mode.AUTO).ok
+    sim.run_for(1.5)
+    assert sim.world.outputs()[2] < 0.1 and fw.motors == (fw.spin_arm,) * 4  # delay: idle
+    assert sim.run_until(lambda s: s.world.outputs()[2] > 2.7, 15.0)
+    flying = airborne()
+    assert flying.firmware.set_mission(0, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT)]).ok
+    assert flying.firmware.set_mode(Mode.AUTO).ok
+
+
+@pytest.mark.slow
+def test_armed_in_auto_a_first_waypoint_idles_on_the_ground() -> None:
+    sim = vehicle({"AUTO_OPTIONS": 1})
+    fw = sim.firmware
+    sim.run_for(6.0)
+    assert fw.set_mission(0, [item(0, NAV_WAYPOINT), item(1, NAV_WAYPOINT, 10.0, 0.0)]).ok
+    assert fw.set_mode(Mode.AUTO).ok
+    assert fw.arm().ok  # ArduCopter arms; its AUTO then keeps the motors at idle
+    sim.run_for(3.0)
+    assert sim.world.outputs()[2] < 0.1 and fw.motors == (fw.spin_arm,) * 4
+
+
 def test_a_do_jump_to_a_missing_item_is_refused() -> None:
     sim = vehicle()
     outcome = sim.firmware.set_mission(0, [item(0, NAV_WAYPOINT), item(1, DO_JUMP, p1=5, p2=1)])

@@ -6,7 +6,7 @@ from typing import ClassVar
 
 from firmware_emul.control.position import LeanTarget
 from firmware_emul.flight import AutoYaw, Navigator, NavState, PilotInput, Setpoint
-from firmware_emul.mission import MissionExecutor
+from firmware_emul.mission import NAV_DELAY, NAV_TAKEOFF, MissionExecutor
 from firmware_emul.modes.base import FlightMode
 from firmware_emul.vehicle.modes import Mode
 
@@ -48,13 +48,20 @@ class Auto(FlightMode):
         return nav.pos_ctl.update(nav.target_ne, pos, vel, state.yaw, dt,  # type: ignore[arg-type]
                                   nav.velocity_ff)
 
+    def idle(self, nav: Navigator, state: NavState) -> None:
+        """On the ground the mission's clock runs on: a NAV_DELAY ends at its time and the
+        next item starts (ArduCopter runs the mission on the ground too; the other items
+        wait for the takeoff)."""
+        item = self.mission.current_item
+        if item is not None and not self.mission.done and item.command == NAV_DELAY:
+            self.mission.step(state)
+
     def throttle_zero(self, nav: Navigator, state: NavState, pilot: PilotInput | None,
                       touched_down: bool) -> bool:
-        """ArduCopter's AUTO idles on the ground once landed (make_safe_ground_handling)
-        unless a takeoff item is flying; this one also flies a first waypoint from the ground
-        (ArduCopter needs a takeoff item), so only a touchdown after arming idles it. A
-        takeoff item waits for the pilot's throttle (``MissionExecutor.waits_for_throttle``)."""
+        """ArduCopter's AUTO idles on the ground (make_safe_ground_handling) unless a takeoff
+        item is flying, and that waits for the pilot's throttle
+        (``MissionExecutor.waits_for_throttle``)."""
         item = self.mission.current_item
-        return (item is None or self.mission.done
-                or (touched_down and not nav.taking_off)
-                or self.mission.waits_for_throttle(None if pilot is None else pilot.throttle))
+        if item is None or self.mission.done or item.command != NAV_TAKEOFF:
+            return True
+        return self.mission.waits_for_throttle(None if pilot is None else pilot.throttle)

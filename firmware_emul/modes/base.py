@@ -62,6 +62,10 @@ class FlightMode:
         hold the position target."""
         return nav.track_target(state, pos, vel, dt)
 
+    def idle(self, nav: Navigator, state: NavState) -> None:
+        """A fast-loop tick on the ground with the motors idling (``throttle_zero``): what
+        the mode still does then. Most modes do nothing."""
+
     def throttle_zero(self, nav: Navigator, state: NavState, pilot: PilotInput | None,
                       touched_down: bool) -> bool:
         """Landed, nothing asks to climb: the motors idle at MOT_SPIN_ARM (``pilot``: the
