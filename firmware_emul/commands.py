@@ -427,7 +427,7 @@ class VehicleCommands:
     def reboot(self) -> CommandOutcome:
         fw = self.fw
         if fw.arming.armed:
-            return CommandOutcome(Result.DENIED, "Reboot: disarm first")
+            return CommandOutcome(Result.FAILED, "Reboot: disarm first")  # as ArduPilot
         if fw.param_sources is not None:
             sysid = fw.sysid  # the instance's, kept as a restarted process would set it
             try:

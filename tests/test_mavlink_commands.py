@@ -122,7 +122,12 @@ def test_speed_home_mission_start_reboot(rig: Rig) -> None:
     assert _long(rig, 300, 0, 0).result == 0 and rig.vehicle.called("mission_start") == [(0,)]
     assert _long(rig, 300, -3).result == Result.DENIED
     assert _long(rig, 246, 1).result == 0 and rig.vehicle.called("reboot") == [()]
-    assert _long(rig, 246, 2).result == Result.UNSUPPORTED
+    for action in (0, 2, NAN):  # ArduPilot: param1 must be 1 or 3
+        assert _long(rig, 246, action).result == Result.UNSUPPORTED
+    rig.vehicle.arm(False)
+    for action in (0, 1, 3):  # armed: FAILED, whatever param1 asks (ArduPilot)
+        assert _long(rig, 246, action).result == Result.FAILED
+    assert rig.vehicle.called("reboot") == [()]
 
 
 def test_message_interval_commands(rig: Rig) -> None:

@@ -472,9 +472,12 @@ class CommandService:
         return CommandOutcome(Result.ACCEPTED)
 
     def _reboot(self, r: CommandRequest, source: Source) -> CommandOutcome:
+        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN as ArduPilot's handle_preflight_reboot: armed,
+        FAILED whatever param1 asks; param1 1 or 3 reboots; anything else (0 "do nothing",
+        2 shut down, NaN) is UNSUPPORTED."""
+        if self._vehicle.telemetry().armed:
+            return CommandOutcome(Result.FAILED, "Reboot: disarm first")
         action = r.params[0]
-        if action == 0.0 or math.isnan(action):
-            return CommandOutcome(Result.ACCEPTED)
         if action in REBOOT_ACTIONS:
             outcome = self._vehicle.reboot()
             if outcome.ok:
