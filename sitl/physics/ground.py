@@ -156,8 +156,8 @@ class GroundContact:
                 f"{p_ef!r}, {v_ef!r}, {euler!r}, {omega_b!r}"
             ) from exc
         total = x + y + z + vx + vy + vz + phi + theta + psi + wx + wy + wz + thrust_n
-        # total - total == 0 exactly when every term is finite (cheap common case).
-        if not (total - total == 0.0 and 0.0 < mass_kg < math.inf and 0.0 < g < math.inf
+        # Every term is finite when the sum is (one test for the common case).
+        if not (math.isfinite(total) and 0.0 < mass_kg < math.inf and 0.0 < g < math.inf
                 and 0.0 < dt < math.inf):
             self._check(p_ef, v_ef, euler, omega_b, thrust_n, mass_kg, g, dt)
         params = self.params

@@ -193,7 +193,7 @@ class DrydenTurbulence:
                 f"{airspeed_mps!r} m/s: both must be finite"
             )
         h_ft = altitude_agl_m / FT_M
-        h_ft = H_MIN_FT if h_ft < H_MIN_FT else H_MAX_FT if h_ft > H_MAX_FT else h_ft
+        h_ft = min(max(h_ft, H_MIN_FT), H_MAX_FT)
         speed = abs(airspeed_mps)
         if speed < self.min_airspeed_mps:
             speed = self.min_airspeed_mps
