@@ -19,7 +19,12 @@ from dataclasses import dataclass, replace
 from enum import IntEnum
 from typing import TYPE_CHECKING, NamedTuple
 
-from firmware_emul.control.position import LeanTarget, PositionController
+from firmware_emul.control.position import (
+    LeanTarget,
+    PositionController,
+    ShapedTarget,
+    stopping_distance,
+)
 from firmware_emul.nav_frame import NavFrame
 from sitl.frames import wrap_pi
 
@@ -236,6 +241,11 @@ class Navigator:
         self.paced_us = 0  # when it was moved last [us]
         self.lean = (0.0, 0.0)
         self.lean_target = NO_LEAN  # the position loop's last output (for the onboard log)
+        # The kinematic point track_target flies to target_ne, and the position-loop tick it
+        # last moved on (a gap: another loop flew the vehicle, so it starts from the vehicle).
+        self.shaped = ShapedTarget()
+        self.position_ticks = 0
+        self.shaped_tick = -1
         self.warnings: list[str] = []
         self.rtl_stage = ""
         self.loiter_until_us: int | None = None
@@ -394,6 +404,7 @@ class Navigator:
         """Position loop (50 Hz): the mode's lean angles, for the modes that hold or track a
         position, and the automatic heading of the modes that have one. While attitude
         targets fly the vehicle the loop rests (no integrator wind-up)."""
+        self.position_ticks += 1
         if not nav.position_valid or self.attitude_target_active(nav.t_us):
             self.lean = (0.0, 0.0)
             self.lean_target = NO_LEAN
@@ -411,16 +422,31 @@ class Navigator:
 
     def track_target(self, nav: NavState, pos: tuple[float, float], vel: tuple[float, float],
                      dt: float) -> LeanTarget:
-        """The lean angles that fly to (and hold) the position target."""
-        return self.pos_ctl.update(self.target_ne, pos, vel, nav.yaw, dt)  # type: ignore[arg-type]
+        """The lean angles that fly to (and hold) the position target: the shaped target
+        moves to it (jerk- and acceleration-limited, at most the leg's speed), its velocity and
+        acceleration fed forward; it starts from the vehicle when the previous tick flew
+        otherwise."""
+        shaped = self.shaped
+        if self.shaped_tick != self.position_ticks - 1:
+            shaped.reset(pos, vel)
+        self.shaped_tick = self.position_ticks
+        shaped.step(self.target_ne, self.pos_ctl.gains, dt)  # type: ignore[arg-type]
+        return self.pos_ctl.update(shaped.position, pos, vel, nav.yaw, dt, shaped.velocity,
+                                   shaped.accel)
 
     def track_velocity(self, velocity: tuple[float, float], nav: NavState,
                        pos: tuple[float, float], vel: tuple[float, float],
                        dt: float) -> LeanTarget:
-        """The lean angles that fly ``velocity`` [m/s, north, east]; the held position
-        follows the vehicle, so it stops where it is when the velocity demand ends."""
+        """The lean angles that fly ``velocity`` [m/s, north, east]; the held position is the
+        vehicle's stopping point (``stopping_distance`` ahead along its velocity), so when the
+        velocity demand ends it brakes to a stop without coming back."""
         lean = self.pos_ctl.update_velocity(velocity, vel, nav.yaw, dt)
-        self.target_ne = pos
+        speed = math.hypot(vel[0], vel[1])
+        if speed > 0.0:
+            ahead = stopping_distance(speed, self.pos_ctl.gains) / speed
+            self.target_ne = (pos[0] + vel[0] * ahead, pos[1] + vel[1] * ahead)
+        else:
+            self.target_ne = pos
         return lean
 
     def update_heading(self, nav: NavState, dt: float) -> None:

@@ -178,6 +178,8 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _f("WPNAV_SPEED", 500, 20, 2000, "cm/s", "Horizontal speed between waypoints"),
     _f("WPNAV_SPEED_UP", 250, 10, 1000, "cm/s", "Climb rate between waypoints"),
     _f("WPNAV_SPEED_DN", 150, 10, 500, "cm/s", "Descent rate between waypoints"),
+    _f("WPNAV_ACCEL", 250, 50, 500, "cm/s^2", "Horizontal acceleration between waypoints"),
+    _f("PSC_JERK_XY", 5.0, 1, 20, "m/s^3", "Horizontal jerk limit of the position target"),
     _f("WPNAV_RADIUS", 200, 5, 1000, "cm", "Distance at which a waypoint counts as reached"),
     _i("WP_YAW_BEHAVIOR", 2, 0, 3, "",
        "Heading in AUTO and GUIDED: 0 never change, 1 face the next waypoint, 2 face the next "
