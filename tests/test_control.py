@@ -13,7 +13,13 @@ from firmware_emul.control.attitude import AttitudeController, AttitudeGains, At
 from firmware_emul.control.gains import ardupilot_names, from_ardupilot, to_ardupilot
 from firmware_emul.control.mixer import Mixer
 from firmware_emul.control.pid import Pid, PidGains, lowpass_alpha
-from firmware_emul.control.position import PositionController, PositionGains
+from firmware_emul.control.position import (
+    PositionController,
+    PositionGains,
+    ShapedTarget,
+    sqrt_controller,
+    stopping_distance,
+)
 from sitl.frames import euler_paper_to_ned, rates_paper_to_frd
 from sitl.physics.dynamics import make_model
 
@@ -309,3 +315,83 @@ def test_position_closed_loop_point_mass():
     with pytest.raises(ValueError, match="finite"):
         ctl.update((float("nan"), 0.0), (0.0, 0.0), (0.0, 0.0), 0.0, dt)
     assert AltitudeGains().pilot_speed_up == pytest.approx(2.5)
+
+
+def test_sqrt_controller_is_linear_near_and_a_braking_curve_far():
+    p, accel = 1.0, 2.5
+    joint = accel / (p * p)
+    assert sqrt_controller(0.5, p, accel) == pytest.approx(0.5)
+    assert sqrt_controller(joint, p, accel) == pytest.approx(joint * p)
+    assert sqrt_controller(joint + 1e-6, p, accel) == pytest.approx(joint * p, rel=1e-5)
+    assert sqrt_controller(20.0, p, accel) == pytest.approx(math.sqrt(2.0 * 2.5 * 18.75))
+    assert sqrt_controller(3.0, p, 0.0) == pytest.approx(3.0)  # no limit: P alone
+
+
+def test_shaped_target_reaches_a_20_m_point_within_its_limits():
+    gains, dt = PositionGains(), 0.02
+    target = ShapedTarget()
+    target.reset((0.0, 0.0), (0.0, 0.0))
+    farthest = top_speed = top_accel = top_jerk = 0.0
+    previous = target.accel
+    at_10_s = (0.0, 0.0)
+    for i in range(int(15.0 / dt)):
+        target.step((20.0, 0.0), gains, dt)
+        farthest = max(farthest, target.position[0])
+        top_speed = max(top_speed, math.hypot(*target.velocity))
+        top_accel = max(top_accel, math.hypot(*target.accel))
+        top_jerk = max(top_jerk, math.dist(target.accel, previous) / dt)
+        previous = target.accel
+        if i == int(10.0 / dt) - 1:
+            at_10_s = target.position
+        assert target.position[1] == 0.0  # along the leg only
+    assert farthest <= 20.0 + 1e-9  # never past the point
+    assert top_speed <= gains.wpnav_speed + 1e-9 and top_speed > 0.9 * gains.wpnav_speed
+    assert top_accel <= gains.wpnav_accel + 1e-9
+    assert top_jerk <= gains.psc_jerk_xy + 1e-6
+    assert at_10_s[0] == pytest.approx(20.0, abs=0.1)
+    assert target.position == (20.0, 0.0) and target.velocity == (0.0, 0.0)
+
+
+def test_shaped_target_brakes_to_its_stopping_point():
+    gains, dt = PositionGains(), 0.02
+    target = ShapedTarget()
+    target.reset((0.0, 0.0), (0.0, 5.0))  # 5 m/s east
+    stop = stopping_distance(5.0, gains)
+    assert stop == pytest.approx(25.0 / 5.0 + 5.0 * 0.5)  # v^2 / 2a + v a / j
+    farthest = 0.0
+    for _ in range(int(15.0 / dt)):
+        target.step((0.0, stop), gains, dt)
+        farthest = max(farthest, target.position[1])
+    assert farthest <= stop + 0.01
+    assert target.position[1] == pytest.approx(stop, abs=0.01)
+
+
+def test_position_loop_flies_the_shaped_target_without_passing_the_point():
+    # a point mass whose acceleration follows the lean angles' with a 0.15 s lag (the
+    # attitude loop): the fed-forward target's velocity and acceleration carry it to 20 m
+    # north without passing the point; a target step without the shaping passes it.
+    dt, lag = 0.02, 0.15
+
+    def fly(shaped: bool) -> tuple[float, float]:
+        ctl, target = PositionController(), ShapedTarget()
+        target.reset((0.0, 0.0), (0.0, 0.0))
+        p, v, a, farthest = [0.0, 0.0], [0.0, 0.0], [0.0, 0.0], 0.0
+        for _ in range(int(15.0 / dt)):
+            if shaped:
+                target.step((20.0, 0.0), ctl.gains, dt)
+                out = ctl.update(target.position, tuple(p), tuple(v), 0.0, dt,
+                                 target.velocity, target.accel)
+            else:
+                out = ctl.update((20.0, 0.0), tuple(p), tuple(v), 0.0, dt)
+            a_n, a_e = -9.81 * math.tan(out.pitch), 9.81 * math.tan(out.roll) / math.cos(
+                out.pitch)
+            a = [a[0] + (a_n - a[0]) * dt / lag, a[1] + (a_e - a[1]) * dt / lag]
+            v = [v[0] + a[0] * dt, v[1] + a[1] * dt]
+            p = [p[0] + v[0] * dt, p[1] + v[1] * dt]
+            farthest = max(farthest, p[0])
+        return farthest - 20.0, math.hypot(p[0] - 20.0, p[1])
+
+    past, end = fly(shaped=True)
+    assert past < 0.1 and end < 0.05, (past, end)
+    past_unshaped, _ = fly(shaped=False)
+    assert past_unshaped > 0.3, past_unshaped

@@ -21,11 +21,12 @@ from dataclasses import dataclass, field
 import pytest
 
 import sitl.physics.wind
-from firmware_emul.control.position import PositionController
+from firmware_emul.control.position import PositionController, stopping_distance
 from firmware_emul.firmware import Firmware
 from firmware_emul.flight import Navigator, NavLimits, NavState, PilotInput
 from firmware_emul.hal.board import BoardConfig
 from firmware_emul.modes.alt_hold import AltHold
+from firmware_emul.modes.loiter import Loiter
 from firmware_emul.nav_frame import NavFrame
 from firmware_emul.vehicle.modes import Mode
 from sitl.frames import euler_to_quat, wrap_pi
@@ -307,3 +308,27 @@ def test_alt_hold_centred_stick_holds_the_altitude_target() -> None:
         sp = nav.setpoint(alt_hold, _nav(5.0), PilotInput(throttle=1.0))
     assert sp.climb == pytest.approx(2.5)
     assert sp.altitude == pytest.approx(7.5)
+
+
+def _moving(north: float, v_north: float, t_us: int) -> NavState:
+    return NavState(t_us, 0.0, 0.0, 0.0, north, 0.0, v_north, 0.0, 5.0, 0.0, True, False)
+
+
+def test_loiter_holds_the_stopping_point_and_the_shaped_target_starts_from_the_vehicle() -> None:
+    nav, loiter = Navigator(PositionController(), _limits(), NavFrame()), Loiter()
+    forward = PilotInput(pitch=-1.0, throttle=0.5)
+    nav.update_position(loiter, _moving(10.0, 5.0, 0), forward, 0.02)
+    stop = stopping_distance(5.0, nav.pos_ctl.gains)
+    assert nav.target_ne == pytest.approx((10.0 + stop, 0.0))  # where it can stop
+    # sticks centred: the shaped target starts where the vehicle is, at its velocity, and
+    # brakes toward the held point without passing it
+    nav.update_position(loiter, _moving(10.1, 5.0, 20_000), PilotInput(throttle=0.5), 0.02)
+    assert nav.shaped.position[0] == pytest.approx(10.1 + 5.0 * 0.02, abs=1e-3)
+    assert nav.shaped.velocity[0] == pytest.approx(5.0, abs=0.01)
+    farthest = 0.0
+    for i in range(2, 800):
+        nav.update_position(loiter, _moving(10.1, 5.0, 20_000 * i), PilotInput(throttle=0.5),
+                            0.02)
+        farthest = max(farthest, nav.shaped.position[0])
+    assert farthest <= 10.0 + stop + 0.01
+    assert nav.shaped.position[0] == pytest.approx(10.0 + stop, abs=0.02)
