@@ -53,7 +53,7 @@ class EstimateRecorder(FlightRecorder):
         super().__call__(sim)
         nav = sim.firmware.nav_state()
         self.estimate_ne.append((nav.north, nav.east))
-        self.target_ne = sim.firmware._nav.target_ne
+        self.target_ne = sim.firmware.nav.target_ne
 
 
 def figures(times: list[float], points: list[tuple[float, float]], start_s: float,
