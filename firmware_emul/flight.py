@@ -441,13 +441,27 @@ class Navigator:
         vehicle's stopping point (``stopping_distance`` ahead along its velocity), so when the
         velocity demand ends it brakes to a stop without coming back."""
         lean = self.pos_ctl.update_velocity(velocity, vel, nav.yaw, dt)
-        speed = math.hypot(vel[0], vel[1])
-        if speed > 0.0:
-            ahead = stopping_distance(speed, self.pos_ctl.gains) / speed
-            self.target_ne = (pos[0] + vel[0] * ahead, pos[1] + vel[1] * ahead)
-        else:
-            self.target_ne = pos
+        self.target_ne = self.stopping_point(pos, vel)
         return lean
+
+    def stopping_point(self, pos: tuple[float, float], vel: tuple[float, float]
+                       ) -> tuple[float, float]:
+        """Where a vehicle at ``pos`` [m north, east] moving at ``vel`` [m/s] comes to rest
+        braking as the shaped target does (``stopping_distance`` ahead along its velocity;
+        AC_PosControl's stopping point)."""
+        speed = math.hypot(vel[0], vel[1])
+        if speed == 0.0:
+            return pos
+        ahead = stopping_distance(speed, self.pos_ctl.gains) / speed
+        return (pos[0] + vel[0] * ahead, pos[1] + vel[1] * ahead)
+
+    def hold_stopping_point(self, state: NavState) -> None:
+        """Hold where the vehicle comes to rest from where it is now (a GUIDED attitude or
+        velocity target timed out), at its altitude now."""
+        self.target_ne = (self.stopping_point((state.north, state.east),
+                                              (state.v_north, state.v_east))
+                          if state.position_valid else None)
+        self.target_alt = state.altitude
 
     def update_heading(self, nav: NavState, dt: float) -> None:
         """Move the heading target by the automatic heading mode (at the position-loop rate,

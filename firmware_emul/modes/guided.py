@@ -23,10 +23,9 @@ class Guided(FlightMode):
     def setpoint(self, nav: Navigator, state: NavState, pilot: PilotInput) -> Setpoint:
         att = nav.attitude_target
         if att is not None and not nav.attitude_target_active(state.t_us):
-            # The attitude targets stopped: hold level where the vehicle is now.
+            # The attitude targets stopped: brake and hold where the vehicle comes to rest.
             nav.attitude_target = None
-            nav.target_ne = (state.north, state.east) if state.position_valid else None
-            nav.target_alt = state.altitude
+            nav.hold_stopping_point(state)
             att = None
         if att is not None:
             roll, pitch, yaw, yaw_rate, climb = att
@@ -46,10 +45,9 @@ class Guided(FlightMode):
                 climb = nav.velocity_target[2]
                 return Setpoint(*nav.lean, nav.target_yaw, climb=climb,  # type: ignore[arg-type]
                                 altitude=nav.climb_altitude(climb, state))
-            # The velocity targets stopped: stop and hold where the vehicle is now.
+            # The velocity targets stopped: brake and hold where the vehicle comes to rest.
             nav.velocity_target = None
-            nav.target_ne = (state.north, state.east) if state.position_valid else None
-            nav.target_alt = state.altitude
+            nav.hold_stopping_point(state)
         return nav.hold(state)
 
     def lean(self, nav: Navigator, state: NavState, pos: tuple[float, float],
